@@ -1,0 +1,1 @@
+"""One module per CLI command; see ``ganvo_lite/__main__.py``."""
