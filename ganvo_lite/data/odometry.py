@@ -1,0 +1,219 @@
+"""Readers and writers for the KITTI odometry layout.
+
+``<root>/sequences/<NN>/image_2/<6 digits>.png`` (left colour camera), ``<root>/sequences/<NN>/calib.txt``
+(``P0:`` .. ``P3:`` rectified projection matrices and ``Tr:`` velodyne-to-camera-0, 12 numbers each),
+``<root>/sequences/<NN>/times.txt`` (seconds, one per frame) and ``<root>/poses/<NN>.txt`` (ground truth
+for 00-10: one line per frame, 12 numbers = row-major 3x4 ``[R | t]`` of camera 0 in the frame of camera 0
+at the first image, i.e. camera-0-to-world with world = first camera 0).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import DataFormatError
+from ..fileio import atomic_write, read_png
+from .kitti import _NUM_FMT, _parse_calib, _read_text, _require
+
+__all__ = [
+    "read_odometry_calib", "write_odometry_calib", "odometry_projections", "read_poses", "write_poses",
+    "read_times", "write_times", "OdometrySequence",
+]
+
+
+def read_odometry_calib(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a sequence's ``calib.txt`` -> ``{"P0".."P3": (3,4), "Tr": (4,4)}``.
+
+    Raises :class:`DataFormatError` naming the file for a missing key, a wrong count or non-numeric values.
+    """
+    numeric, textual = _parse_calib(path)
+    out = {f"P{i}": _require(path, numeric, textual, f"P{i}", 12, (3, 4)) for i in range(4)}
+    Tr = np.eye(4)
+    Tr[:3] = _require(path, numeric, textual, "Tr", 12, (3, 4))
+    out["Tr"] = Tr
+    return out
+
+
+def odometry_projections(K: np.ndarray, baseline_1: float = -0.54, baseline_2: float = 0.06) -> np.ndarray:
+    """``(4,3,4)`` KITTI-like ``P0..P3 = K [I | (b_i, 0, 0)]`` with b = 0, ``baseline_1``, ``baseline_2``, sum.
+
+    Sign as in KITTI: a point at x in camera 0 is at ``x + b_i`` in camera i (camera 2 sits 6 cm left).
+    """
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3):
+        raise ValueError(f"K must be (3,3), got {K.shape}")
+    offsets = (0.0, baseline_1, baseline_2, baseline_1 + baseline_2)
+    return np.stack([K @ np.hstack([np.eye(3), [[b], [0.0], [0.0]]]) for b in offsets])
+
+
+def write_odometry_calib(path: str | os.PathLike, P: np.ndarray, Tr: np.ndarray) -> None:
+    """Write ``calib.txt``.
+
+    Args:
+        P: ``(4,3,4)`` for P0..P3, or one ``(3,4)`` written for all four (see :func:`odometry_projections`).
+        Tr: ``(4,4)`` or ``(3,4)`` velodyne-to-camera-0.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    if P.shape == (3, 4):
+        P = np.stack([P] * 4)
+    if P.shape != (4, 3, 4):
+        raise ValueError(f"P must be (3,4) or (4,3,4), got {P.shape}")
+    Tr = np.asarray(Tr, dtype=np.float64)
+    if Tr.shape not in ((4, 4), (3, 4)):
+        raise ValueError(f"Tr must be (4,4) or (3,4), got {Tr.shape}")
+    lines = [f"P{i}: " + " ".join(_NUM_FMT % v for v in P[i].ravel()) for i in range(4)]
+    lines.append("Tr: " + " ".join(_NUM_FMT % v for v in Tr[:3].ravel()))
+    with atomic_write(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def read_poses(path: str | os.PathLike) -> np.ndarray:
+    """Read a ``poses/<NN>.txt`` -> ``(N,4,4)`` camera-to-world poses.
+
+    Each non-empty line must hold 12 finite numbers (3x4 row-major); otherwise
+    :class:`DataFormatError` names the file and the line.
+    """
+    path = Path(path)
+    poses = []
+    for line_no, line in enumerate(_read_text(path).splitlines(), start=1):
+        tokens = line.split()
+        if not tokens:
+            continue
+        if len(tokens) != 12:
+            raise DataFormatError(path, f"line {line_no} has {len(tokens)} columns, expected 12 (3x4 [R|t])")
+        try:
+            values = np.array([float(t) for t in tokens])
+        except ValueError:
+            raise DataFormatError(path, f"line {line_no} has a non-numeric value") from None
+        if not np.all(np.isfinite(values)):
+            raise DataFormatError(path, f"line {line_no} contains NaN or inf")
+        T = np.eye(4)
+        T[:3] = values.reshape(3, 4)
+        poses.append(T)
+    if not poses:
+        raise DataFormatError(path, "no poses (empty file)")
+    return np.stack(poses)
+
+
+def write_poses(path: str | os.PathLike, poses: np.ndarray) -> None:
+    """Write ``(N,4,4)`` or ``(N,3,4)`` poses as KITTI pose lines (12 numbers, row-major 3x4)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.ndim != 3 or poses.shape[1:] not in ((4, 4), (3, 4)):
+        raise ValueError(f"poses must be (N,4,4) or (N,3,4), got {poses.shape}")
+    with atomic_write(path, "w") as f:
+        for T in poses:
+            f.write(" ".join(_NUM_FMT % v for v in T[:3].ravel()) + "\n")
+
+
+def read_times(path: str | os.PathLike) -> np.ndarray:
+    """Read ``times.txt`` -> ``(N,) float64`` seconds."""
+    path = Path(path)
+    out = []
+    for line_no, line in enumerate(_read_text(path).splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            out.append(float(line))
+        except ValueError:
+            raise DataFormatError(path, f"line {line_no} is not a number: {line.strip()[:40]!r}") from None
+    if not out:
+        raise DataFormatError(path, "no times (empty file)")
+    return np.array(out)
+
+
+def write_times(path: str | os.PathLike, times: Sequence[float]) -> None:
+    """Write ``times.txt``: one time in seconds per line (KITTI style ``%e``, 10 significant digits)."""
+    with atomic_write(path, "w") as f:
+        f.write("".join("%.9e\n" % float(t) for t in times))
+
+
+class OdometrySequence:
+    """One KITTI odometry sequence (camera 2 images).
+
+    Attributes:
+        frames: sorted frame ids (6-digit strings) of ``image_2/*.png``.
+        name: the two-digit sequence id, e.g. ``"09"``.
+        image_size: ``(H, W)`` of the first frame.
+    """
+
+    def __init__(self, root: str | os.PathLike, seq: int | str):
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise DataFormatError(self.root, "KITTI odometry root folder not found")
+        self.name = f"{int(seq):02d}"
+        self.path = self.root / "sequences" / self.name
+        image_dir = self.path / "image_2"
+        if not image_dir.is_dir():
+            raise DataFormatError(image_dir, "image folder not found")
+        self.frames = sorted(p.stem for p in image_dir.glob("*.png"))
+        if not self.frames:
+            raise DataFormatError(image_dir, "no PNG frames")
+        self._calib = None
+        self._image_size = None
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __repr__(self) -> str:
+        return f"OdometrySequence({self.name!r}, {len(self)} frames)"
+
+    def image_path(self, i: int | str) -> Path:
+        """Path of frame ``i`` (index into :attr:`frames` or a frame id)."""
+        frame = i if isinstance(i, str) else self.frames[i]
+        return self.path / "image_2" / f"{frame}.png"
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        if self._image_size is None:
+            self._image_size = tuple(read_png(self.image_path(0)).shape[:2])
+        return self._image_size
+
+    def calib(self) -> dict:
+        if self._calib is None:
+            self._calib = read_odometry_calib(self.path / "calib.txt")
+        return self._calib
+
+    def K(self) -> np.ndarray:
+        """``(3,3)`` intrinsics of image 2, the left 3x3 of ``P2``."""
+        return self.calib()["P2"][:, :3].copy()
+
+    def T_cam0_to_cam2(self) -> np.ndarray:
+        """``(4,4)`` pure translation ``K^-1 p4`` of ``P2 = [K | p4]`` (rectified cameras share rotation)."""
+        P2 = self.calib()["P2"]
+        T = np.eye(4)
+        T[:3, 3] = np.linalg.solve(P2[:, :3], P2[:, 3])
+        return T
+
+    @property
+    def poses_path(self) -> Path:
+        return self.root / "poses" / f"{self.name}.txt"
+
+    def has_poses(self) -> bool:
+        return self.poses_path.is_file()
+
+    def poses(self, camera: int = 0) -> np.ndarray:
+        """Ground-truth ``(N,4,4)`` camera-to-world poses from ``poses/<NN>.txt``.
+
+        ``camera=0`` (default) returns the file as is (camera 0, the KITTI benchmark's frame);
+        ``camera=2`` re-expresses them for the colour camera 2 the images come from:
+        ``B @ T_w_cam0 @ inv(B)`` with ``B = T_cam0_to_cam2`` (world = camera 2 at the first frame).
+        """
+        poses = read_poses(self.poses_path)
+        if len(poses) != len(self.frames):
+            raise DataFormatError(self.poses_path, f"has {len(poses)} poses but the sequence has {len(self.frames)} frames")
+        if camera == 0:
+            return poses
+        if camera != 2:
+            raise ValueError(f"camera must be 0 or 2, got {camera!r}")
+        B = self.T_cam0_to_cam2()
+        return B @ poses @ np.linalg.inv(B)
+
+    def times(self) -> np.ndarray:
+        """``(N,)`` seconds from ``times.txt``."""
+        times = read_times(self.path / "times.txt")
+        if len(times) != len(self.frames):
+            raise DataFormatError(self.path / "times.txt", f"has {len(times)} lines but the sequence has {len(self.frames)} frames")
+        return times
