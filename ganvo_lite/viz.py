@@ -1,0 +1,179 @@
+"""Figures for depth and trajectories (matplotlib; every function returns a Figure, none calls ``show``).
+
+- :func:`colorize_depth`: depth -> uint8 RGB through a colour map of inverse depth (near = bright).
+- :func:`plot_trajectories`: top view (x-z plane of the camera frame) of predictions vs ground truth,
+  like Fig. 3 of the GANVO paper.
+- :func:`depth_grid`: rows of image / predicted depth / ground-truth depth with colour bars (Fig. 4).
+- :func:`error_map`: per-pixel absolute relative error of a prediction.
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+
+from . import evaluation as ev
+
+DEFAULT_CMAP = "magma"     #: inverse-depth colour map (monodepth2's choice: near bright, far dark)
+DISPARITY_PERCENTILE = 95  #: upper end of the colour range = this percentile of inverse depth
+FIG_DPI = 80               #: figures stay small (notebooks are committed with their outputs)
+
+__all__ = ["colorize_depth", "plot_trajectories", "depth_grid", "error_map", "trajectory_xz"]
+
+
+def _depth2d(depth, name: str) -> np.ndarray:
+    d = ev._np(depth, name)
+    while d.ndim > 2 and d.shape[0] == 1:
+        d = d[0]
+    if d.ndim != 2:
+        raise ValueError(f"{name} must be an (H, W) depth map, got shape {ev._np(depth, name).shape}")
+    return d
+
+
+def _image_rgb(img, name: str) -> np.ndarray:
+    """(H, W, 3) float in [0, 1] from (3, H, W) / (H, W, 3) float or uint8."""
+    a = ev._np(img, name, np.float64) if not (isinstance(img, np.ndarray) and img.dtype == np.uint8) else img / 255.0
+    if a.ndim == 4 and a.shape[0] == 1:
+        a = a[0]
+    if a.ndim == 3 and a.shape[0] == 3 and a.shape[2] != 3:
+        a = a.transpose(1, 2, 0)
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise ValueError(f"{name} must be (3, H, W) or (H, W, 3), got shape {a.shape}")
+    return np.clip(a, 0.0, 1.0)
+
+
+def colorize_depth(depth, cmap: str = DEFAULT_CMAP, vmax_disp: float | None = None) -> np.ndarray:
+    """Depth map -> ``(H, W, 3)`` uint8 RGB, coloured by inverse depth (so near structure stands out).
+
+    The colour range is ``[0, vmax_disp]`` of ``1 / depth``; by default ``vmax_disp`` is the
+    95th percentile of the valid inverse depths (robust to a few very near pixels). Pixels with
+    depth <= 0 or non-finite (no measurement) are black.
+
+    Args:
+        depth: ``(H, W)`` (or ``(1, H, W)``) depth in metres, numpy or torch.
+    """
+    d = _depth2d(depth, "depth")
+    valid = np.isfinite(d) & (d > 0)
+    disp = np.zeros_like(d)
+    disp[valid] = 1.0 / d[valid]
+    if vmax_disp is None:
+        vmax_disp = float(np.percentile(disp[valid], DISPARITY_PERCENTILE)) if valid.any() else 1.0
+    vmax_disp = vmax_disp if vmax_disp > 0 else 1.0
+    rgb = colormaps[cmap](np.clip(disp / vmax_disp, 0.0, 1.0))[..., :3]
+    rgb[~valid] = 0.0
+    return (rgb * 255.0 + 0.5).astype(np.uint8)
+
+
+def trajectory_xz(traj) -> np.ndarray:
+    """``(M, 2)`` top-view coordinates (x, z) of ``(M, 4, 4)`` / ``(M, 3, 4)`` poses or ``(M, 3)`` positions."""
+    a = ev._np(traj, "traj")
+    if a.ndim == 3:
+        a = ev._poses(a, "traj")[:, :3, 3]
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"traj must be (M, 4, 4) poses or (M, 3) positions, got shape {a.shape}")
+    return a[:, [0, 2]]
+
+
+def plot_trajectories(gt, preds: Mapping[str, object] | None = None, title: str | None = None,
+                      ax=None, figsize=(4.5, 4.5)) -> Figure:
+    """Top view of trajectories (x right, z forward of the first camera), like Fig. 3 of the paper.
+
+    Args:
+        gt: ground truth, ``(M, 4, 4)`` poses or ``(M, 3)`` positions (metres).
+        preds: name -> trajectory in the same form (already aligned, e.g. ``evaluation.align_trajectory``).
+        ax: draw into this Axes instead of a new figure.
+    Returns:
+        the Figure.
+    """
+    if ax is None:
+        fig = Figure(figsize=figsize, dpi=FIG_DPI)
+        ax = fig.add_subplot(1, 1, 1)
+    else:
+        fig = ax.figure
+    g = trajectory_xz(gt)
+    ax.plot(g[:, 0], g[:, 1], "k-", lw=2, label="ground truth")
+    ax.plot(g[:1, 0], g[:1, 1], "ko", ms=5)
+    for name, traj in (preds or {}).items():
+        p = trajectory_xz(traj)
+        ax.plot(p[:, 0], p[:, 1], "--", lw=1.5, label=name)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def depth_grid(images: Sequence, pred_depths: Sequence, gt_depths: Sequence | None = None,
+               titles: Sequence[str] | None = None, max_depth: float = ev.DEPTH_CAP,
+               cmap: str = "magma_r", width: float = 9.0) -> Figure:
+    """Rows of image / predicted depth / ground-truth depth with colour bars (like Fig. 4 of the paper).
+
+    Depth panels show metres on a common scale ``[0, max_depth]`` per row (set from the ground truth
+    when given) so prediction and truth read against the same bar; invalid ground truth (0) is masked.
+
+    Args:
+        images: list of ``(3, H, W)`` / ``(H, W, 3)`` images in [0, 1] (or uint8).
+        pred_depths: list of ``(H, W)`` depth maps (any size; shown as given).
+        gt_depths: optional list of ``(H', W')`` ground-truth maps, 0 = no measurement.
+        titles: optional row labels.
+    """
+    n = len(images)
+    if len(pred_depths) != n or (gt_depths is not None and len(gt_depths) != n):
+        raise ValueError(f"images, pred_depths and gt_depths must have the same length, got {n}, "
+                         f"{len(pred_depths)}, {None if gt_depths is None else len(gt_depths)}")
+    if n == 0:
+        raise ValueError("images is empty")
+    cols = 2 if gt_depths is None else 3
+    img0 = _image_rgb(images[0], "images[0]")
+    row_h = width / cols * img0.shape[0] / img0.shape[1] + 0.45
+    fig = Figure(figsize=(width, row_h * n), dpi=FIG_DPI, layout="constrained")
+    axes = np.asarray(fig.subplots(n, cols, squeeze=False))
+    for i in range(n):
+        pred = _depth2d(pred_depths[i], f"pred_depths[{i}]")
+        vmax = max_depth
+        panels = [("image", _image_rgb(images[i], f"images[{i}]"), None),
+                  ("predicted depth [m]", np.ma.masked_invalid(pred), pred)]
+        if gt_depths is not None:
+            gt = _depth2d(gt_depths[i], f"gt_depths[{i}]")
+            valid = gt > 0
+            vmax = float(min(max_depth, np.percentile(gt[valid], 99))) if valid.any() else max_depth
+            panels.append(("ground-truth depth [m]", np.ma.masked_where(~valid, gt), gt))
+        for j, (name, data, raw) in enumerate(panels):
+            ax = axes[i, j]
+            if raw is None:
+                ax.imshow(data)
+            else:
+                im = ax.imshow(data, cmap=cmap, vmin=0.0, vmax=vmax, interpolation="nearest")
+                fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if i == 0:
+                ax.set_title(name, fontsize=9)
+        if titles is not None:
+            axes[i, 0].set_ylabel(titles[i], fontsize=8)
+    return fig
+
+
+def error_map(gt, pred, cap: float = ev.DEPTH_CAP, median_scaling: bool = True, crop: str | None = "garg",
+              vmax: float = 0.5, title: str | None = None, figsize=(6.0, 2.4)) -> Figure:
+    """Absolute relative error ``|g - p| / g`` per evaluated pixel, with a colour bar.
+
+    Same protocol as :func:`ganvo_lite.evaluation.evaluate_depth` (resize, crop, median scaling,
+    clamp); pixels that are not evaluated are left white. The title states the mean (= abs_rel).
+    """
+    err = ev.depth_error_image(gt, pred, cap=cap, median_scaling=median_scaling, crop=crop)
+    fig = Figure(figsize=figsize, dpi=FIG_DPI, layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    cm = colormaps["viridis"].with_extremes(bad="white")
+    im = ax.imshow(np.ma.masked_invalid(err), cmap=cm, norm=Normalize(0.0, vmax), interpolation="nearest")
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="|g - p| / g")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title or f"abs rel error (mean {np.nanmean(err):.3f})", fontsize=9)
+    return fig

@@ -1,0 +1,88 @@
+"""Tests of ganvo_lite.viz: colour maps by hand, figure contents, no global pyplot state."""
+import numpy as np
+import pytest
+import torch
+from matplotlib import colormaps
+from matplotlib.figure import Figure
+
+from ganvo_lite import evaluation as ev
+from ganvo_lite import viz
+
+
+def test_colorize_depth_values_and_invalid_pixels():
+    depth = np.array([[0.5, 1.0], [2.0, 0.0]])  # inverse depth 2, 1, 0.5, (invalid)
+    rgb = viz.colorize_depth(depth, vmax_disp=2.0)
+    assert rgb.shape == (2, 2, 3) and rgb.dtype == np.uint8
+    cm = colormaps["magma"]
+    # disparity / vmax = 1, 0.5, 0.25 -> colour map entries (rounded to uint8)
+    for (i, j), x in {(0, 0): 1.0, (0, 1): 0.5, (1, 0): 0.25}.items():
+        np.testing.assert_array_equal(rgb[i, j], np.round(np.array(cm(x)[:3]) * 255).astype(np.uint8))
+    np.testing.assert_array_equal(rgb[1, 1], [0, 0, 0])
+
+
+def test_colorize_depth_default_range_and_torch():
+    depth = torch.linspace(1.0, 50.0, 200).reshape(1, 10, 20)
+    rgb = viz.colorize_depth(depth)
+    assert rgb.shape == (10, 20, 3)
+    # near is brighter than far with magma
+    assert int(rgb[0, 0].sum()) > int(rgb[-1, -1].sum())
+    # the 95th percentile of inverse depth and everything nearer saturate at the top colour
+    top = np.round(np.array(colormaps["magma"](1.0)[:3]) * 255).astype(np.uint8)
+    np.testing.assert_array_equal(rgb[0, 0], top)
+    with pytest.raises(ValueError, match="depth must be an"):
+        viz.colorize_depth(np.ones((2, 3, 4)))
+
+
+def test_plot_trajectories_draws_xz_plane():
+    gt = ev.constant_velocity_baseline(10)
+    gt[:, 0, 3] = np.linspace(0, 3, 10)
+    pred = gt[:, :3, 3] * [1.0, 5.0, 0.5]  # positions form
+    fig = viz.plot_trajectories(gt, {"ours": pred}, title="seq 09")
+    assert isinstance(fig, Figure)
+    ax = fig.axes[0]
+    lines = ax.get_lines()
+    np.testing.assert_allclose(lines[0].get_xdata(), gt[:, 0, 3])
+    np.testing.assert_allclose(lines[0].get_ydata(), gt[:, 2, 3])
+    np.testing.assert_allclose(lines[-1].get_ydata(), 0.5 * gt[:, 2, 3])
+    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "z [m]"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["ground truth", "ours"]
+
+
+def test_depth_grid_layout_and_colorbars():
+    imgs = [torch.rand(3, 16, 48) for _ in range(2)]
+    preds = [np.full((8, 24), 5.0), np.full((8, 24), 9.0)]
+    gts = [np.full((16, 48), 6.0), np.zeros((16, 48))]
+    fig = viz.depth_grid(imgs, preds, gts, titles=["a", "b"])
+    panels = [ax for ax in fig.axes if ax.get_images()]
+    assert len(panels) == 2 * 3                      # image / prediction / truth per row
+    assert len(fig.axes) == 2 * 3 + 2 * 2            # + one colour bar per depth panel
+    assert [ax.get_title() for ax in panels[:3]] == ["image", "predicted depth [m]", "ground-truth depth [m]"]
+    # prediction and truth of a row share the colour range: row 0 from the truth (6 m)
+    assert panels[1].get_images()[0].get_clim() == pytest.approx((0.0, 6.0))
+    assert panels[2].get_images()[0].get_clim() == pytest.approx((0.0, 6.0))
+    # no ground truth in row 1: the cap is the range, and invalid truth is masked
+    assert panels[4].get_images()[0].get_clim() == pytest.approx((0.0, 80.0))
+    assert np.ma.getmaskarray(panels[5].get_images()[0].get_array()).all()
+    assert panels[0].get_ylabel() == "a"
+    fig2 = viz.depth_grid(imgs[:1], preds[:1])
+    assert len([ax for ax in fig2.axes if ax.get_images()]) == 2
+    with pytest.raises(ValueError, match="same length"):
+        viz.depth_grid(imgs, preds[:1])
+
+
+def test_error_map_shows_abs_rel():
+    gt = np.array([[1.0, 2.0], [4.0, 0.0]])
+    pred = np.array([[0.5, 1.0], [1.5, 7.0]])  # abs rel per pixel after scaling by 2: 0, 0, 1/4
+    fig = viz.error_map(gt, pred, crop=None)
+    ax = fig.axes[0]
+    shown = ax.get_images()[0].get_array()
+    np.testing.assert_allclose(shown.filled(-1), [[0, 0], [0.25, -1]])
+    assert ax.get_title() == "abs rel error (mean 0.083)"  # 1/12, equals evaluate_depth's abs_rel
+
+
+def test_library_does_not_touch_pyplot_figures():
+    import matplotlib.pyplot as plt
+
+    before = plt.get_fignums()
+    viz.plot_trajectories(ev.constant_velocity_baseline(3))
+    assert plt.get_fignums() == before
