@@ -1,0 +1,139 @@
+"""Architecture settings of the three networks (E + G = DepthNet, D, the LSTM pose regressor).
+
+Every default has a comment saying what it controls and why it has that value. Two presets:
+
+- ``"kitti"``: paper size. E has a DispNet-like width (32-64-128-256-512-512-512) so the depth network is
+  comparable to the SfMLearner / GANVO generation of models; it is laid out to run in well under 27 ms
+  per 128x416 image on 2 CPU cores (see ``ganvo_lite/benchmarks/models.py``).
+- ``"mini"``: about a quarter of the width, for training at 64x208 (or 128x416) on 2 CPU cores in minutes.
+
+``ModelConfig.to_dict()`` / ``ModelConfig.from_dict()`` round-trip through plain Python types, which is what
+checkpoints store (``torch.load(weights_only=True)`` accepts them).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+
+PRESETS = ("mini", "kitti")
+
+
+@dataclass
+class ModelConfig:
+    # ---- depth: encoder E ---------------------------------------------------------------------------
+    # Output channels of E's stages. Stage i (i = 1..7) halves the resolution with a stride-2 convolution
+    # (DCGAN: strided convolutions instead of pooling), so the deepest map z is 1/128 of the input.
+    enc_channels: tuple = (32, 64, 128, 256, 512, 512, 512)
+    # Kernel size of each stage's strided convolution: large kernels at full resolution see more context
+    # for the same cost, as in DispNet (7, 5, then 3).
+    enc_kernels: tuple = (7, 5, 3, 3, 3, 3, 3)
+    # Convolutions per stage: 1 = only the strided one, 2 = strided + one stride-1 3x3 (DispNet has 2
+    # everywhere). The first stage keeps 1 because a stride-1 conv at 1/2 resolution is the most expensive
+    # layer of DispNet (about 1/7 of its FLOPs) and adds little.
+    enc_convs: tuple = (1, 2, 2, 2, 2, 2, 2)
+    # Activation in E: "leaky_relu" (DCGAN uses LeakyReLU in its image -> code network, D; E plays the same
+    # role, and a leak keeps gradients flowing for every pixel) or "relu".
+    enc_activation: str = "leaky_relu"
+    # Negative slope of every LeakyReLU (E and D): 0.2 as in DCGAN.
+    leaky_slope: float = 0.2
+
+    # ---- depth: generator G -------------------------------------------------------------------------
+    # Output channels of G's stages from coarse to fine; stage j doubles the resolution with a
+    # fractional-strided (transposed) 4x4 convolution, so there are as many stages as E has. The last
+    # (full-resolution) stage is kept narrow: it runs on H*W pixels and dominates G's cost.
+    dec_channels: tuple = (256, 256, 128, 64, 32, 16, 16)
+    # U-Net skip connections from E's stage at the same resolution into G (deviation from the paper,
+    # which feeds G only z: without them, unsupervised depth at this training budget stays blurry/flat).
+    skips: bool = True
+    # Number of depth outputs: 1/1, 1/2, ... 1/2^(num_scales-1) of the input (multi-scale supervision,
+    # deviation from the paper; coarse outputs give the photometric loss a wider basin early in training).
+    num_scales: int = 4
+    # Depth range in metres: tanh output t in [-1, 1] -> disparity in [1/max_depth, 1/min_depth] -> depth.
+    min_depth: float = 0.1
+    max_depth: float = 100.0
+    # Scale of the output convolutions' initial weights relative to PyTorch's default init: small weights
+    # and zero bias give t ~ 0, i.e. a mid-range disparity, far from tanh's saturated ends.
+    out_init_scale: float = 0.1
+
+    # ---- discriminator D ----------------------------------------------------------------------------
+    # Output channels of D's stride-2 4x4 convolutions (DCGAN's 64-128-256-512); a final 3x3 convolution
+    # maps to one logit per patch, so D returns (B, 1, H/16, W/16) for four stages.
+    disc_channels: tuple = (64, 128, 256, 512)
+
+    # ---- pose regressor -----------------------------------------------------------------------------
+    # Output channels of the pose CNN's stride-2 convolutions (SfMLearner's pose net widths); it reads a
+    # (target, source) pair stacked as 6 channels and ends in a global average over space.
+    pose_channels: tuple = (16, 32, 64, 128, 256, 256, 256)
+    # Kernel sizes of the pose CNN's convolutions.
+    pose_kernels: tuple = (7, 5, 3, 3, 3, 3, 3)
+    # Batch norm in the pose CNN (the paper uses BN in all layers but the outputs). With batch 4 and N = 3
+    # the statistics come from 8 pairs x H x W positions per channel, which is enough; turn it off if
+    # train/eval differences show up in pose.
+    pose_batch_norm: bool = True
+    # Hidden size of each of the two stacked LSTMs.
+    lstm_hidden: int = 256
+    # The 6 outputs per source are multiplied by this, so training starts near identity motion
+    # (translation ~1 cm-equivalent, rotation ~0.5 degree) instead of random large motions.
+    pose_scale: float = 0.01
+
+    # ---- all networks --------------------------------------------------------------------------------
+    # Run the convolutions in channels-last (NHWC) memory layout: on CPU oneDNN is about 2x faster for
+    # the narrow, high-resolution layers that dominate these networks; results are the same up to
+    # float round-off. Only the layout of the inputs and weights changes, not the API.
+    channels_last: bool = True
+
+    # ---- presets and (de)serialisation ---------------------------------------------------------------
+    @classmethod
+    def preset(cls, name: str) -> "ModelConfig":
+        """The named preset: ``"kitti"`` (paper size) or ``"mini"`` (2-core CPU training)."""
+        if name == "kitti":
+            return cls()
+        if name == "mini":
+            return cls(
+                enc_channels=(16, 16, 32, 64, 128, 128, 128),
+                enc_convs=(1, 1, 2, 2, 2, 2, 2),
+                dec_channels=(128, 128, 64, 32, 16, 16, 8),
+                disc_channels=(16, 32, 64, 128),
+                pose_channels=(8, 16, 32, 64, 128, 128, 128),
+                lstm_hidden=128,
+            )
+        raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
+
+    def __post_init__(self):
+        # tuples survive JSON/YAML as lists: normalise so equality and hashing work after from_dict()
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, list):
+                setattr(self, f.name, tuple(value))
+        n = len(self.enc_channels)
+        if not (len(self.enc_kernels) == len(self.enc_convs) == len(self.dec_channels) == n):
+            raise ValueError(
+                f"enc_channels, enc_kernels, enc_convs and dec_channels must have the same length, got "
+                f"{len(self.enc_channels)}, {len(self.enc_kernels)}, {len(self.enc_convs)}, {len(self.dec_channels)}")
+        if any(c not in (1, 2) for c in self.enc_convs):
+            raise ValueError(f"enc_convs entries must be 1 or 2, got {self.enc_convs}")
+        if not 1 <= self.num_scales <= n:
+            raise ValueError(f"num_scales must be in [1, {n}], got {self.num_scales}")
+        if not 0 < self.min_depth < self.max_depth:
+            raise ValueError(f"need 0 < min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
+        if self.enc_activation not in ("leaky_relu", "relu"):
+            raise ValueError(f"enc_activation must be 'leaky_relu' or 'relu', got {self.enc_activation!r}")
+        if len(self.pose_kernels) != len(self.pose_channels):
+            raise ValueError(f"pose_kernels and pose_channels must have the same length, got "
+                             f"{len(self.pose_kernels)}, {len(self.pose_channels)}")
+
+    def to_dict(self) -> dict:
+        """Plain dict (tuples as lists) for checkpoints and JSON."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ModelConfig":
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError`` naming them."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"ModelConfig.from_dict: unknown keys {unknown}")
+        return cls(**d)
+
+    def replace(self, **changes) -> "ModelConfig":
+        """A copy with some fields changed, e.g. ``cfg.replace(skips=False)``."""
+        return replace(self, **changes)

@@ -1,0 +1,73 @@
+"""Pose regressor of GANVO: a CNN over (target, source) pairs followed by two stacked LSTMs (section IV-B).
+
+For a snippet of N frames the target is the centre frame ``N // 2`` and the sources are the other frames in
+temporal order (design.md section 3). For each source the CNN reads the pair stacked as 6 channels, so one
+set of weights serves every N; it ends in a global average over space, which gives a feature vector of the
+same length at any image size (the paper: "not limited to any specific image size at test time"). The N-1
+pair features form a sequence, in the sources' temporal order, that two stacked LSTMs read; at each step a
+linear output layer gives the 6 numbers ``[tx, ty, tz, rx, ry, rz]`` of ``T_tgt_to_src`` (Euler angles,
+radians), in total the paper's 6*(N-1) output channels. The outputs are scaled by ``pose_scale`` (0.01) so
+training starts near identity motion.
+
+The no-pooling/no-fully-connected rules are DCGAN's rules for the GAN (E, G, D); this network is a regressor
+and uses both where they make it size-independent.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .config import ModelConfig
+
+
+class PoseRegressor(nn.Module):
+    """``snippet (B, N, 3, H, W)`` in [0, 1], N odd >= 3 -> ``(B, N-1, 6)`` T_tgt_to_src pose vectors.
+
+    >>> net = PoseRegressor(ModelConfig.preset("mini")).eval()
+    >>> tuple(net(torch.rand(2, 5, 3, 64, 208)).shape)
+    (2, 4, 6)
+    """
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        layers = []
+        c_in = 6  # target and source RGB stacked
+        for c_out, k in zip(cfg.pose_channels, cfg.pose_kernels):
+            layers.append(nn.Conv2d(c_in, c_out, k, stride=2, padding=k // 2, bias=not cfg.pose_batch_norm))
+            if cfg.pose_batch_norm:
+                layers.append(nn.BatchNorm2d(c_out))
+            layers.append(nn.ReLU(inplace=True))
+            c_in = c_out
+        self.cnn = nn.Sequential(*layers)
+        self.lstm1 = nn.LSTM(c_in, cfg.lstm_hidden, batch_first=True)
+        self.lstm2 = nn.LSTM(cfg.lstm_hidden, cfg.lstm_hidden, batch_first=True)
+        self.out = nn.Linear(cfg.lstm_hidden, 6)
+        self.pose_scale = float(cfg.pose_scale)
+        self.channels_last = bool(cfg.channels_last)
+        if self.channels_last:
+            self.cnn.to(memory_format=torch.channels_last)
+
+    def pair_features(self, snippet: torch.Tensor) -> torch.Tensor:
+        """``(B, N, 3, H, W)`` -> CNN features of the (target, source) pairs ``(B, N-1, C)``."""
+        B, N, _, H, W = snippet.shape
+        t = N // 2
+        src_idx = [i for i in range(N) if i != t]  # temporal order
+        tgt = snippet[:, t:t + 1].expand(B, N - 1, 3, H, W)
+        pairs = torch.cat([tgt, snippet[:, src_idx]], dim=2)  # (B, N-1, 6, H, W)
+        x = pairs.reshape(B * (N - 1), 6, H, W) * 2.0 - 1.0
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        x = self.cnn(x)  # (B*(N-1), C, h, w)
+        return x.mean(dim=(2, 3)).reshape(B, N - 1, -1)  # global average over space
+
+    def forward(self, snippet: torch.Tensor) -> torch.Tensor:
+        if not isinstance(snippet, torch.Tensor) or snippet.dim() != 5 or snippet.shape[2] != 3:
+            shape = tuple(snippet.shape) if isinstance(snippet, torch.Tensor) else type(snippet).__name__
+            raise ValueError(f"snippet must be a (B, N, 3, H, W) tensor, got {shape}")
+        if snippet.shape[1] < 3 or snippet.shape[1] % 2 == 0:
+            raise ValueError(f"snippet must hold an odd number N >= 3 of frames (target = centre), "
+                             f"got shape {tuple(snippet.shape)}")
+        f = self.pair_features(snippet)  # (B, N-1, C)
+        h1, _ = self.lstm1(f)  # (B, N-1, hidden)
+        h2, _ = self.lstm2(h1)  # (B, N-1, hidden)
+        return self.out(h2) * self.pose_scale  # (B, N-1, 6)
