@@ -1,0 +1,264 @@
+"""GANVO's objective: view reconstruction L_g (eq. 1), adversarial L_d (eq. 4), and L_final (eq. 5).
+
+Paper notation (section IV):
+
+* eq. 1   ``L_g = sum_s sum_p | I_t(p) - Î_s(p) |`` — the target frame against every source frame warped
+  into the target view (:func:`ganvo_lite.geometry.inverse_warp`, eq. 2-3).
+* eq. 4   ``L_d = min_G max_D  E_I[log D(I)] + E_z[log(1 - D(G(z)))]`` — here ``D`` is shown the real
+  target ``I_t`` against the reconstructed target ``Î_s`` (the "fake" produced through the generator's
+  depth and the pose net's motion).
+* eq. 5   ``L_final = L_g + beta * L_d`` with beta "the ratio between the expected values of L_g and L_d
+  at the end of the training" (:class:`BetaEstimator`).
+
+Normalisation of eq. 1 used here (the paper's plain sums depend on image size and are not comparable
+across resolutions): for each source ``s`` the absolute error is averaged over colour channels and over
+the *valid* pixels (those whose projection lands inside the source image), then the per-source means are
+**summed** over sources, as in SfMLearner. So ``L_g`` of a 3-frame snippet is about twice the mean
+per-pixel error, and a mask of zeros contributes nothing (``0 / max(count, 1)``).
+
+Optional extras, all off by default (:class:`ganvo_lite.config.LossConfig`): an SSIM term mixed into the
+photometric error, edge-aware smoothness of the mean-normalised disparity, the per-pixel minimum over
+sources, and auto-masking of pixels that look better unwarped (static camera / objects moving with it).
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import torch
+import torch.nn.functional as F
+
+__all__ = [
+    "ssim_dissimilarity",
+    "photometric_error",
+    "view_reconstruction_loss",
+    "multiscale_view_reconstruction_loss",
+    "smoothness_loss",
+    "discriminator_loss",
+    "generator_adversarial_loss",
+    "BetaEstimator",
+    "final_loss",
+    "log_depth_spread",
+]
+
+
+def _check_image(name: str, x: torch.Tensor) -> None:
+    if x.ndim != 4:
+        raise ValueError(f"{name} must be (B,C,H,W), got shape {tuple(x.shape)}")
+
+
+def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """Per-pixel ``(1 - SSIM(x, y)) / 2`` over 3x3 windows, averaged over channels.
+
+    x, y: ``(B,C,H,W)`` in [0,1]  ->  ``(B,1,H,W)`` in [0,1]. Window statistics use a 3x3 box filter on a
+    reflection-padded image (so the output keeps the input size); constants C1 = 0.01², C2 = 0.03² are the
+    usual ones for a dynamic range of 1.
+    """
+    _check_image("x", x)
+    if y.shape != x.shape:
+        raise ValueError(f"y must have the shape of x {tuple(x.shape)}, got {tuple(y.shape)}")
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    x = F.pad(x, (1, 1, 1, 1), mode="reflect")
+    y = F.pad(y, (1, 1, 1, 1), mode="reflect")
+    mu_x, mu_y = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
+    var_x = F.avg_pool2d(x * x, 3, 1) - mu_x ** 2
+    var_y = F.avg_pool2d(y * y, 3, 1) - mu_y ** 2
+    cov = F.avg_pool2d(x * y, 3, 1) - mu_x * mu_y
+    ssim = ((2 * mu_x * mu_y + c1) * (2 * cov + c2)) / ((mu_x ** 2 + mu_y ** 2 + c1) * (var_x + var_y + c2))
+    return ((1 - ssim) / 2).clamp(0, 1).mean(1, keepdim=True)
+
+
+def photometric_error(target: torch.Tensor, warped: torch.Tensor, ssim_weight: float = 0.0) -> torch.Tensor:
+    """Per-pixel photometric error ``(B,1,H,W)``: channel-mean L1, optionally mixed with SSIM.
+
+    ``err = (1 - a) * |I_t - Î_s| + a * (1 - SSIM) / 2`` with ``a = ssim_weight`` (0 = the paper's pure L1;
+    monodepth2 uses 0.85).
+    """
+    _check_image("target", target)
+    if warped.shape != target.shape:
+        raise ValueError(f"warped must have the shape of target {tuple(target.shape)}, got {tuple(warped.shape)}")
+    l1 = (target - warped).abs().mean(1, keepdim=True)  # (B,1,H,W)
+    if ssim_weight == 0:
+        return l1
+    return (1 - ssim_weight) * l1 + ssim_weight * ssim_dissimilarity(target, warped)
+
+
+def view_reconstruction_loss(
+    target: torch.Tensor,
+    warped: Sequence[torch.Tensor],
+    valid: Sequence[torch.Tensor],
+    sources: Sequence[torch.Tensor] | None = None,
+    ssim_weight: float = 0.0,
+    min_reprojection: bool = False,
+    automask: bool = False,
+) -> torch.Tensor:
+    """L_g of eq. 1 for one scale: a scalar.
+
+    Args:
+        target: ``(B,3,H,W)`` the target frame ``I_t``.
+        warped: one ``(B,3,H,W)`` per source, ``Î_s`` (source resampled into the target view).
+        valid: one ``(B,1,H,W)`` 0/1 mask per source (projection inside the source image).
+        sources: the unwarped source frames ``(B,3,H,W)``; needed only for ``automask``.
+        ssim_weight: share of the SSIM term in the photometric error (0 = pure L1, the paper).
+        min_reprojection: take the per-pixel minimum error over sources (monodepth2) instead of the sum
+            over sources; the result is then a mean over pixels valid in at least one source.
+        automask: ignore pixels whose error against the *unwarped* source is already lower than against
+            the warped one (a camera standing still, objects moving with the camera).
+
+    Default path (both switches off): ``sum_s  sum_p valid_s(p) err_s(p) / max(sum_p valid_s(p), 1)``.
+    """
+    if len(warped) == 0 or len(warped) != len(valid):
+        raise ValueError(f"warped and valid must be non-empty lists of equal length, got {len(warped)} and {len(valid)}")
+    if automask and (sources is None or len(sources) != len(warped)):
+        raise ValueError("automask needs the unwarped sources, one per warped image")
+    errors = [photometric_error(target, w, ssim_weight) for w in warped]  # each (B,1,H,W)
+    masks = [v.to(target.dtype) for v in valid]
+    for i, m in enumerate(masks):
+        if m.shape != errors[i].shape:
+            raise ValueError(f"valid[{i}] must be (B,1,H,W) = {tuple(errors[i].shape)}, got {tuple(m.shape)}")
+
+    if automask:
+        # identity error: how well the source explains the target with no motion at all
+        identity = torch.stack([photometric_error(target, s, ssim_weight) for s in sources]).min(0).values
+        best = torch.stack([torch.where(m > 0, e, torch.full_like(e, math.inf)) for e, m in zip(errors, masks)])
+        keep = (best.min(0).values < identity).to(target.dtype)  # (B,1,H,W)
+        masks = [m * keep for m in masks]
+
+    if not min_reprojection:
+        total = target.new_zeros(())
+        for e, m in zip(errors, masks):
+            total = total + (e * m).sum() / m.sum().clamp(min=1)
+        return total
+
+    # per-pixel minimum over sources; invalid projections must not win the minimum
+    big = torch.finfo(target.dtype).max
+    stacked = torch.stack([torch.where(m > 0, e, torch.full_like(e, big)) for e, m in zip(errors, masks)])
+    best, _ = stacked.min(0)  # (B,1,H,W)
+    any_valid = (torch.stack(masks).amax(0) > 0).to(target.dtype)
+    best = torch.where(any_valid > 0, best, torch.zeros_like(best))
+    return (best * any_valid).sum() / any_valid.sum().clamp(min=1)
+
+
+def multiscale_view_reconstruction_loss(warp_fn, target: torch.Tensor, sources: Sequence[torch.Tensor],
+                                        depths: Sequence[torch.Tensor], **kwargs) -> torch.Tensor:
+    """L_g averaged over the depth net's output scales (monodepth2-style full-resolution reprojection).
+
+    Each depth map ``(B,1,H/2^s,W/2^s)`` is upsampled bilinearly to the target's ``(H,W)`` and the warp is
+    done at full resolution, so every scale is judged on the same pixels (no aliasing of low-res images).
+    ``warp_fn(source, depth_full, source_index) -> (warped, valid)`` does the geometry (pose and K bound
+    by the caller); other keyword arguments go to :func:`view_reconstruction_loss`.
+    """
+    H, W = target.shape[-2:]
+    total = target.new_zeros(())
+    for depth in depths:
+        if depth.shape[-2:] != (H, W):
+            depth = F.interpolate(depth, size=(H, W), mode="bilinear", align_corners=False)
+        pairs = [warp_fn(src, depth, i) for i, src in enumerate(sources)]
+        total = total + view_reconstruction_loss(target, [p[0] for p in pairs], [p[1] for p in pairs],
+                                                 sources=sources, **kwargs)
+    return total / len(depths)
+
+
+def smoothness_loss(depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
+    """Edge-aware smoothness of the mean-normalised disparity (Godard et al.): a scalar.
+
+    depth ``(B,1,h,w)``; image ``(B,3,H,W)`` (resized to ``(h,w)`` if needed). Disparity ``1/depth`` is
+    divided by its per-image mean so the term cannot be lowered by shrinking the scale; its gradients are
+    down-weighted by ``exp(-|image gradient|)`` so depth may jump where the image has edges.
+    """
+    _check_image("depth", depth)
+    if image.shape[-2:] != depth.shape[-2:]:
+        image = F.interpolate(image, size=depth.shape[-2:], mode="area")
+    disp = 1.0 / depth.clamp(min=1e-6)
+    disp = disp / disp.mean((2, 3), keepdim=True).clamp(min=1e-6)
+    dx = (disp[..., :, 1:] - disp[..., :, :-1]).abs()
+    dy = (disp[..., 1:, :] - disp[..., :-1, :]).abs()
+    ix = (image[..., :, 1:] - image[..., :, :-1]).abs().mean(1, keepdim=True)
+    iy = (image[..., 1:, :] - image[..., :-1, :]).abs().mean(1, keepdim=True)
+    total = depth.new_zeros(())
+    for d, i in ((dx, ix), (dy, iy)):
+        if d.numel():  # a 1-pixel-high or -wide map has no neighbours along that axis
+            total = total + (d * torch.exp(-i)).mean()
+    return total
+
+
+def discriminator_loss(real_logits: torch.Tensor, fake_logits: torch.Tensor) -> torch.Tensor:
+    """D's side of eq. 4, as a loss to minimise: ``-(E[log D(I)] + E[log(1 - D(Î))])``.
+
+    ``real_logits`` are D's logits on real targets, ``fake_logits`` on reconstructions (computed from
+    *detached* reconstructions in the D step, so this loss never moves depth or pose). With
+    ``D = sigmoid(logit)`` this is ``BCE(real, 1) + BCE(fake, 0)``, each averaged over all logits
+    (D may be a PatchGAN returning a ``(B,1,h,w)`` map: every patch is one judgement).
+    """
+    real = F.binary_cross_entropy_with_logits(real_logits, torch.ones_like(real_logits))
+    fake = F.binary_cross_entropy_with_logits(fake_logits, torch.zeros_like(fake_logits))
+    return real + fake
+
+
+def generator_adversarial_loss(fake_logits: torch.Tensor) -> torch.Tensor:
+    """The generator's side of eq. 4 in its non-saturating form: ``-E[log D(Î)] = BCE(fake, 1)``.
+
+    Minimising ``log(1 - D(Î))`` (the literal eq. 4) has vanishing gradients exactly when D wins
+    (D(Î) -> 0), which is early in training; ``-log D(Î)`` has the same fixed point and strong gradients
+    there (Goodfellow et al. 2014, section 3).
+    """
+    return F.binary_cross_entropy_with_logits(fake_logits, torch.ones_like(fake_logits))
+
+
+class BetaEstimator:
+    """beta = E[L_g] / E[L_d] (paper section IV-E), estimated with running means.
+
+    ``update(l_g, l_d)`` folds one step's values into exponential moving averages with the given
+    ``momentum`` (``m_new = momentum * m + (1 - momentum) * x``; the first update sets the means) and
+    returns the current ratio. Bias: with ``momentum=0`` it is the last step's ratio; with momentum close
+    to 1 it approximates the ratio of expectations over roughly the last ``1/(1-momentum)`` steps —
+    "at the end of training" in the paper's words. ``state_dict``/``load_state_dict`` make it resumable.
+    """
+
+    def __init__(self, momentum: float = 0.99, eps: float = 1e-8):
+        if not 0.0 <= momentum < 1.0:
+            raise ValueError(f"momentum must be in [0, 1), got {momentum}")
+        self.momentum = momentum
+        self.eps = eps
+        self.mean_g: float | None = None
+        self.mean_d: float | None = None
+
+    def update(self, l_g: float, l_d: float) -> float:
+        l_g, l_d = float(l_g), float(l_d)
+        if self.mean_g is None:
+            self.mean_g, self.mean_d = l_g, l_d
+        else:
+            m = self.momentum
+            self.mean_g = m * self.mean_g + (1 - m) * l_g
+            self.mean_d = m * self.mean_d + (1 - m) * l_d
+        return self.value
+
+    @property
+    def value(self) -> float:
+        """Current ratio; 0 before the first update (no adversarial weight until L_d has been seen)."""
+        if self.mean_g is None:
+            return 0.0
+        return self.mean_g / max(self.mean_d, self.eps)
+
+    def state_dict(self) -> dict:
+        return {"momentum": self.momentum, "mean_g": self.mean_g, "mean_d": self.mean_d}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.momentum = float(state["momentum"])
+        self.mean_g = None if state["mean_g"] is None else float(state["mean_g"])
+        self.mean_d = None if state["mean_d"] is None else float(state["mean_d"])
+
+
+def final_loss(l_g: torch.Tensor, l_d: torch.Tensor, beta: float) -> torch.Tensor:
+    """eq. 5: ``L_final = L_g + beta * L_d`` (``l_d`` = the generator's adversarial loss)."""
+    return l_g + beta * l_d
+
+
+def log_depth_spread(depth: torch.Tensor) -> torch.Tensor:
+    """Collapse detector: per-image standard deviation of ``log(depth)``, averaged over the batch.
+
+    depth ``(B,1,H,W)`` -> scalar. A healthy road scene spans ~2-80 m (spread ~0.4-1.2); the failure mode
+    of unsupervised depth is a constant depth map (spread -> 0) with the translation shrinking with it.
+    """
+    _check_image("depth", depth)
+    return depth.clamp(min=1e-6).log().flatten(1).std(1).mean()
