@@ -50,7 +50,7 @@ __all__ = [
     "MIN_DEPTH", "DEPTH_CAP", "DEPTH_CAP_GARG", "GARG_CROP", "DEPTH_METRICS", "ATE_SNIPPET_LENGTH",
     "ODOMETRY_LENGTHS", "ODOMETRY_STEP",
     "depth_errors", "garg_crop_box", "depth_eval_mask", "resize_depth", "evaluate_depth",
-    "depth_error_image", "snippet_ate", "gt_snippet_positions", "sequence_ate",
+    "depth_error_image", "snippet_ate", "gt_snippet_positions", "snippets_from_trajectory", "snippets_for_ate", "sequence_ate",
     "snippet_poses_from_vectors", "snippet_positions_from_vectors", "integrate_relative_poses",
     "relative_poses", "trajectory_from_snippets", "umeyama_alignment", "align_trajectory",
     "odometry_errors", "relative_pose_error", "path_length", "matrix_to_quaternion",
@@ -318,14 +318,45 @@ def gt_snippet_positions(gt_poses, snippet_length: int = ATE_SNIPPET_LENGTH) -> 
     Returns:
         ``(M-N+1, N, 3)``.
     """
-    P = _poses(gt_poses, "gt_poses")
+    return snippets_from_trajectory(gt_poses, snippet_length, name="gt_poses")[..., :3, 3]
+
+
+def snippets_from_trajectory(poses, snippet_length: int = ATE_SNIPPET_LENGTH, name: str = "poses") -> np.ndarray:
+    """Cut a trajectory into its overlapping snippets: ``out[k, j] = inv(P_k) @ P_{k+j}``.
+
+    Args:
+        poses: ``(M, 4, 4)`` camera-to-world poses.
+    Returns:
+        ``(M-N+1, N, 4, 4)`` poses relative to each snippet's first frame.
+    """
+    P = _poses(poses, name)
     N = int(snippet_length)
     if N < 2 or len(P) < N:
-        raise ValueError(f"gt_poses has {len(P)} frames; need at least snippet_length={N} (>= 2)")
+        raise ValueError(f"{name} has {len(P)} frames; need at least snippet_length={N} (>= 2)")
     S = len(P) - N + 1
     idx = np.arange(S)[:, None] + np.arange(N)[None, :]          # (S, N) frame indices
-    rel = _inv(P[:S])[:, None] @ P[idx]                            # (S, N, 4, 4)
-    return rel[..., :3, 3]
+    return _inv(P[:S])[:, None] @ P[idx]                           # (S, N, 4, 4)
+
+
+def snippets_for_ate(net_snippets, snippet_length: int = ATE_SNIPPET_LENGTH) -> np.ndarray:
+    """Predicted ATE snippets from the pose net's own snippets (every window of a sequence, in order).
+
+    A net that sees ``snippet_length`` frames (SfMLearner's set-up) is evaluated on its own output:
+    returned unchanged. A net trained on shorter windows (GANVO trains on 3 frames) gives the motion
+    between consecutive frames (:func:`trajectory_from_snippets`), which is chained over every
+    ``snippet_length``-frame window (:func:`snippets_from_trajectory`).
+
+    Args:
+        net_snippets: ``(M-L+1, L, 4, 4)`` from :func:`snippet_poses_from_vectors` (L = net window).
+    Returns:
+        ``(M-N+1, N, 4, 4)``, N = ``snippet_length``.
+    """
+    Q = _np(net_snippets, "net_snippets")
+    if Q.ndim != 4 or Q.shape[2:] != (4, 4):
+        raise ValueError(f"net_snippets must be (S, L, 4, 4), got shape {Q.shape}")
+    if Q.shape[1] == snippet_length:
+        return Q
+    return snippets_from_trajectory(trajectory_from_snippets(Q), snippet_length, name="trajectory")
 
 
 def sequence_ate(gt_poses, pred_snippets, snippet_length: int | None = None) -> dict:

@@ -398,3 +398,14 @@ def test_tables_layout():
     ate = ev.format_ate_table({"ours": {"09": {"mean": 0.0123, "std": 0.0046}}, **ev.PAPER_ATE_ROWS}, ["09", "10"])
     assert "0.012 ± 0.005" in ate and "0.009 ± 0.005" in ate
     assert ate.splitlines()[2].split()[-1] == "-"
+
+
+def test_snippets_for_ate_from_three_frame_windows():
+    # a 3-frame net's windows of the true trajectory give, after chaining, the true 5-frame snippets
+    P = curved_trajectory(9, yaw_rate=0.2)
+    three = np.stack([[np.linalg.inv(P[k]) @ P[k + j] for j in range(3)] for k in range(7)])
+    five = ev.snippets_for_ate(three, 5)
+    assert five.shape == (5, 5, 4, 4)
+    np.testing.assert_allclose(five[..., :3, 3], ev.gt_snippet_positions(P, 5), atol=1e-9)
+    assert ev.sequence_ate(P, five)["mean"] == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_array_equal(ev.snippets_for_ate(five, 5), five)  # a 5-frame net: unchanged

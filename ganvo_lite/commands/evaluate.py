@@ -1,0 +1,263 @@
+"""``python -m ganvo_lite evaluate``: a checkpoint's depth (Table II) and pose (Table I) numbers.
+
+Depth: the frames of an Eigen-style split file (default ``<data>/splits/eigen_test_files.txt``) from a
+KITTI raw root (default ``<data>/raw``); ground truth from ``proj_depth/groundtruth`` when present,
+else the projected velodyne scan (``--gt velodyne`` forces the scan: the published protocol).
+Pose: KITTI odometry sequences (default ``09,10`` under ``<data>/odometry``), 5-frame ATE over every
+snippet, plus the full trajectory (scale-aligned) with KITTI devkit errors and RPE.
+
+Writes under ``--out``: ``depth_results.json`` / ``pose_results.json`` (all numbers, the protocol, the
+baselines), ``trajectories/{kitti,kitti_unaligned,kitti_gt}/<NN>.txt`` (12 numbers a line, readable by
+the KITTI devkit and evo), ``trajectories/{tum,tum_gt}/<NN>.txt`` (``t tx ty tz qx qy qz qw``) and
+``figures/*.png``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .. import evaluation as ev
+from ..fileio import atomic_write
+
+PAPER_NOTE = "published rows: real KITTI (a different dataset from the miniature one; compare the protocol, not the values)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--checkpoint", required=True, type=Path, help="checkpoint written by `train`")
+    p.add_argument("--data", type=Path, default=None,
+                   help="dataset root in the miniature layout (raw/, odometry/, splits/); default: the miniature "
+                        "dataset (rendered on first use)")
+    p.add_argument("--task", choices=("depth", "pose", "all"), default="all", help="what to evaluate (default: all)")
+    p.add_argument("--split", type=Path, default=None,
+                   help="depth: Eigen-style test split file (default <data>/splits/eigen_test_files.txt)")
+    p.add_argument("--raw-root", type=Path, default=None, help="depth: KITTI raw root (default <data>/raw)")
+    p.add_argument("--gt", choices=("auto", "velodyne", "png"), default="auto",
+                   help="depth ground truth: annotated PNG if present else velodyne (auto), or force one")
+    p.add_argument("--cap", type=float, default=ev.DEPTH_CAP, help="depth cap in metres (80; 50 for Garg's rows)")
+    p.add_argument("--no-median-scaling", action="store_true", help="metric depth: skip per-image median scaling")
+    p.add_argument("--max-frames", type=int, default=0, help="depth: evaluate at most this many split frames (0 = all)")
+    p.add_argument("--odometry-root", type=Path, default=None, help="pose: KITTI odometry root (default <data>/odometry)")
+    p.add_argument("--sequences", default="09,10", help="pose: comma-separated odometry sequences (default 09,10)")
+    p.add_argument("--ate-length", type=int, default=ev.ATE_SNIPPET_LENGTH, help="frames per ATE snippet (5)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default runs/evaluate/<checkpoint name>)")
+    p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _write_json(path: Path, obj) -> None:
+    with atomic_write(path, "w") as f:
+        json.dump(obj, f, indent=2)
+        f.write("\n")
+
+
+def _save_figure(fig, path: Path) -> None:
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png")
+
+
+def _gt_depth(drive, frame: str, source: str) -> np.ndarray:
+    """Ground truth of one split frame (see ``--gt``)."""
+    from ..data.kitti import read_depth_png, read_velodyne, velodyne_to_depth
+    from ..errors import DataFormatError
+
+    if source == "png" or (source == "auto" and drive.depth_path(frame).is_file()):
+        return read_depth_png(drive.depth_path(frame))
+    velo = drive.velodyne_path(frame)
+    if not velo.is_file():
+        raise DataFormatError(velo, "no ground-truth depth for this split frame (velodyne scan missing)")
+    return velodyne_to_depth(read_velodyne(velo), drive.calib_dir, drive.image_size, cam_to_cam=drive.calib())
+
+
+@torch.no_grad()
+def predict_depth(depth_net, dataset, device, batch_size: int) -> list[np.ndarray]:
+    """Full-resolution predicted depth ``(h, w)`` of the target of every item of ``dataset``."""
+    out = []
+    for i in range(0, len(dataset), batch_size):
+        items = [dataset[j] for j in range(i, min(i + batch_size, len(dataset)))]
+        imgs = torch.stack([it["imgs"][len(it["imgs"]) // 2] for it in items])  # the targets, (b, 3, H, W)
+        d = depth_net(imgs.to(device))
+        d = d[0] if isinstance(d, (list, tuple)) else d
+        out.extend(d[:, 0].double().cpu().numpy())
+    return out
+
+
+@torch.no_grad()
+def predict_pose_vectors(pose_net, dataset, device, batch_size: int) -> np.ndarray:
+    """``(S, L-1, 6)`` T_tgt_to_src vectors of every snippet of ``dataset`` (in order)."""
+    vecs = []
+    for i in range(0, len(dataset), batch_size):
+        snip = torch.stack([dataset[j]["imgs"] for j in range(i, min(i + batch_size, len(dataset)))])
+        vecs.append(pose_net(snip.to(device)).double().cpu())
+    return torch.cat(vecs).numpy()
+
+
+def evaluate_depth_task(models, cfg, args, root: Path, out: Path, device) -> dict:
+    from ..data.dataset import SnippetDataset
+    from ..data.kitti import RawDrive
+
+    split = args.split or root / "splits" / "eigen_test_files.txt"
+    raw_root = args.raw_root or root / "raw"
+    size = (cfg.data.height, cfg.data.width)
+    ds = SnippetDataset.from_kitti_raw(raw_root, split, snippet_length=1, size=size, load_depth=False,
+                                       load_poses=False)
+    if args.max_frames > 0 and len(ds) > args.max_frames:
+        keep = np.linspace(0, len(ds) - 1, args.max_frames).round().astype(int)
+        ds.samples = [ds.samples[i] for i in keep]
+    drives, gts = {}, []
+    for s in ds.samples:
+        drive_name, frame = s.name.split()
+        if drive_name not in drives:
+            date, folder = drive_name.split("/")
+            drives[drive_name] = RawDrive(raw_root, date, folder)
+        gts.append(_gt_depth(drives[drive_name], frame, args.gt))
+    preds = predict_depth(models["depth"], ds, device, args.batch_size)
+    median = not args.no_median_scaling
+    res = ev.evaluate_depth(gts, preds, cap=args.cap, median_scaling=median)
+    base = ev.evaluate_depth(gts, ev.constant_depth_baseline(gts), cap=args.cap, median_scaling=True)
+    rows = {f"ours ({args.checkpoint.stem})": res, "constant median depth (baseline)": base}
+    paper = {k: v for k, v in ev.PAPER_DEPTH_ROWS.items() if ("cap 50m" in k) == (args.cap == ev.DEPTH_CAP_GARG)}
+    print(ev.format_depth_table(rows, title=f"Depth (Table II layout): {len(gts)} frames of {split}, "
+                                            f"cap {args.cap:g} m, Garg crop, "
+                                            f"{'median scaling' if median else 'no scaling (metric)'}"))
+    print(ev.format_depth_table(paper, title=PAPER_NOTE))
+    per_image = [dict(name=s.name, **r) for s, r in zip(ds.samples, res["per_image"])]
+    result = {
+        "task": "depth", "checkpoint": str(args.checkpoint), "split": str(split), "raw_root": str(raw_root),
+        "gt_source": args.gt, "input_size": list(size),
+        "protocol": (f"Eigen: gt valid in ({ev.MIN_DEPTH:g}, {args.cap:g}) m inside the Garg crop {ev.GARG_CROP}; "
+                     "prediction resized (bilinear) to the gt size, "
+                     + ("scaled per image by median(gt)/median(pred), " if median else "not scaled, ")
+                     + f"clamped to [{ev.MIN_DEPTH:g}, {args.cap:g}]; metrics averaged over images"),
+        "metrics": {k: res[k] for k in ev.DEPTH_METRICS},
+        "num_images": res["num_images"], "scale_median": res["scale_median"], "scale_std": res["scale_std"],
+        "baselines": {"constant_median_depth": {k: base[k] for k in ev.DEPTH_METRICS}},
+        "paper_kitti": {k: dict(zip(ev.DEPTH_METRICS, v)) for k, v in paper.items()},
+        "per_image": per_image,
+    }
+    _write_json(out / "depth_results.json", result)
+    if not args.no_figures:
+        from ..viz import depth_grid
+
+        pick = np.linspace(0, len(ds) - 1, min(3, len(ds))).round().astype(int)
+        fig = depth_grid([ds[i]["imgs"][0] for i in pick], [preds[i] for i in pick], [gts[i] for i in pick],
+                         titles=[ds.samples[i].name.split("/")[-1] for i in pick], max_depth=args.cap)
+        _save_figure(fig, out / "figures" / "depth_grid.png")
+    return result
+
+
+def _odometry_lengths(gt_poses: np.ndarray) -> tuple[list[float], str]:
+    """Devkit lengths when the sequence is long enough, else 10%..80% of its length (short sequences)."""
+    total = float(ev.path_length(gt_poses)[-1])
+    if total > ev.ODOMETRY_LENGTHS[0]:
+        return [float(L) for L in ev.ODOMETRY_LENGTHS], "KITTI devkit lengths 100..800 m"
+    lengths = [round(total * f / 10, 1) for f in range(1, 9)]
+    return lengths, f"sequence only {total:.1f} m long: lengths 10%..80% of it instead of the devkit's 100..800 m"
+
+
+def evaluate_pose_task(models, cfg, args, root: Path, out: Path, device) -> dict:
+    from ..data.dataset import SnippetDataset
+    from ..data.odometry import OdometrySequence
+
+    odo_root = args.odometry_root or root / "odometry"
+    size = (cfg.data.height, cfg.data.width)
+    L, N = int(cfg.data.snippet_length), int(args.ate_length)
+    seqs = [s.strip() for s in args.sequences.split(",") if s.strip()]
+    per_seq, table = {}, {f"ours ({args.checkpoint.stem})": {}, "constant speed, straight (baseline)": {},
+                          "zero motion (baseline)": {}}
+    for name in seqs:
+        seq = OdometrySequence(odo_root, name)
+        gt = seq.poses(camera=2)
+        M = len(gt)
+        ds = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=L, size=size, load_poses=False)
+        if len(ds) != M - L + 1:
+            raise RuntimeError(f"sequence {seq.name}: expected {M - L + 1} windows of {L} frames, got {len(ds)}")
+        vecs = predict_pose_vectors(models["pose"], ds, device, args.batch_size)
+        net_snippets = ev.snippet_poses_from_vectors(vecs)             # (M-L+1, L, 4, 4)
+        ate = ev.sequence_ate(gt, ev.snippets_for_ate(net_snippets, N))
+        S = M - N + 1
+        ate_cv = ev.sequence_ate(gt, ev.constant_velocity_snippets(S, N))
+        ate_zero = ev.sequence_ate(gt, np.zeros((S, N, 3)))
+        traj = ev.trajectory_from_snippets(net_snippets)                # (M, 4, 4), arbitrary scale
+        aligned = ev.align_trajectory(gt, traj, "scale")
+        lengths, lengths_note = _odometry_lengths(gt)
+        odo = ev.odometry_errors(gt, traj, align="scale", lengths=lengths)
+        odo_cv = ev.odometry_errors(gt, ev.constant_velocity_baseline(M), align="scale", lengths=lengths)
+        rpe = ev.relative_pose_error(gt, traj, align="scale")
+        times = seq.times()
+        for folder, poses in (("kitti", aligned), ("kitti_unaligned", traj), ("kitti_gt", gt)):
+            ev.write_kitti_trajectory(out / "trajectories" / folder / f"{seq.name}.txt", poses)
+        ev.write_tum_trajectory(out / "trajectories" / "tum" / f"{seq.name}.txt", aligned, times)
+        ev.write_tum_trajectory(out / "trajectories" / "tum_gt" / f"{seq.name}.txt", gt, times)
+        per_seq[seq.name] = {
+            "num_frames": M, "ate": ate, "odometry": odo, "rpe": rpe, "odometry_lengths_note": lengths_note,
+            "baselines": {"constant_speed": {"ate": ate_cv, "odometry": odo_cv}, "zero_motion": {"ate": ate_zero}},
+        }
+        table[f"ours ({args.checkpoint.stem})"][seq.name] = ate
+        table["constant speed, straight (baseline)"][seq.name] = ate_cv
+        table["zero motion (baseline)"][seq.name] = ate_zero
+        if not args.no_figures:
+            from ..viz import plot_trajectories
+
+            cv = ev.align_trajectory(gt, ev.constant_velocity_baseline(M), "scale")
+            fig = plot_trajectories(gt, {"ours (scale-aligned)": aligned, "constant speed": cv},
+                                    title=f"sequence {seq.name}")
+            _save_figure(fig, out / "figures" / f"trajectory_{seq.name}.png")
+    names = list(per_seq)
+    print(ev.format_ate_table(table, names, title=f"ATE (Table I layout): {N}-frame snippets, mean ± std, "
+                                                  f"pose net window {L} frames"))
+    print(ev.format_ate_table(ev.PAPER_ATE_ROWS, names, title=PAPER_NOTE))
+    print("Full trajectories (scale-aligned): " + "; ".join(
+        f"seq {k}: t_err {v['odometry']['t_err']:.2f} %, r_err {v['odometry']['r_err']:.2f} deg/100m"
+        for k, v in per_seq.items()))
+    result = {
+        "task": "pose", "checkpoint": str(args.checkpoint), "odometry_root": str(odo_root),
+        "input_size": list(size), "pose_net_window": L, "ate_snippet_length": N,
+        "protocol": {
+            "ate": (f"SfMLearner: every {N}-frame snippet relative to its first frame, prediction shifted to the "
+                    "first gt position and scaled by sum(gt.pred)/sum(pred^2); ATE = sqrt(sum |err|^2) / N "
+                    "(divided by N); mean and population std over all snippets"),
+            "ate_from_net": ("the net's own 5-frame output" if L == N else
+                             f"{L}-frame windows chained into {N}-frame snippets (motion j->j+1 from the window "
+                             "centred on j)"),
+            "odometry": ("KITTI devkit: segments starting every 10 frames, t_err % of length, r_err deg/100 m; "
+                         "prediction aligned by one least-squares scale on the positions (both anchored at frame 0)"),
+            "rpe": "1-frame relative pose error after the same scale alignment",
+            "gt_camera": "camera 2 (poses/<NN>.txt re-expressed for image_2)",
+        },
+        "sequences": per_seq,
+        "paper_kitti": {k: {s: {"mean": m, "std": sd} for s, (m, sd) in v.items()} for k, v in ev.PAPER_ATE_ROWS.items()},
+    }
+    _write_json(out / "pose_results.json", result)
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..training import load_models
+
+    device = _device(args.device)
+    models, cfg = load_models(args.checkpoint, device)
+    if args.data is None:
+        from ..data.synthetic import ensure_mini
+
+        root = Path(ensure_mini())
+    else:
+        root = Path(args.data)
+    out = args.out or Path("runs") / "evaluate" / args.checkpoint.stem
+    out.mkdir(parents=True, exist_ok=True)
+    if args.task in ("depth", "all"):
+        evaluate_depth_task(models, cfg, args, root, out, device)
+    if args.task in ("pose", "all"):
+        evaluate_pose_task(models, cfg, args, root, out, device)
+    print(f"results written to {out}")
+    return 0

@@ -1,0 +1,125 @@
+"""`python -m ganvo_lite evaluate` on an untrained checkpoint and a tiny KITTI-layout dataset.
+
+The dataset is written here with the readers' own writers (a raw drive with annotated depth, an Eigen
+split file, one odometry sequence with poses), so the test is quick and independent of the renderer.
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from ganvo_lite import evaluation as ev
+from ganvo_lite.__main__ import main
+
+H, W = 48, 160          # stored frame size (the mini preset resizes to 64x208)
+DATE = "2011_09_26"
+DRIVE = f"{DATE}_drive_0001_sync"
+ODO_FRAMES = 14
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory):
+    from ganvo_lite.data.kitti import write_calib_cam_to_cam, write_depth_png
+    from ganvo_lite.data.odometry import odometry_projections, write_odometry_calib, write_poses, write_times
+    from ganvo_lite.fileio import write_png
+
+    root = tmp_path_factory.mktemp("tiny")
+    rng = np.random.default_rng(0)
+    K = np.array([[100.0, 0, W / 2], [0, 100.0, H / 2], [0, 0, 1]])
+    write_calib_cam_to_cam(root / "raw" / DATE / "calib_cam_to_cam.txt", K, (W, H))
+    drive = root / "raw" / DATE / DRIVE
+    for i in range(4):
+        write_png(drive / "image_02" / "data" / f"{i:010d}.png", rng.integers(0, 255, (H, W, 3), dtype=np.uint8))
+        depth = np.linspace(5.0, 40.0, H)[:, None] * np.ones((1, W))
+        write_depth_png(drive / "proj_depth" / "groundtruth" / "image_02" / f"{i:010d}.png", depth)
+    (root / "splits").mkdir()
+    (root / "splits" / "eigen_test_files.txt").write_text(f"{DATE}/{DRIVE} 0000000001 l\n{DATE}/{DRIVE} 0000000002 l\n")
+
+    seq = root / "odometry" / "sequences" / "09"
+    for i in range(ODO_FRAMES):
+        write_png(seq / "image_2" / f"{i:06d}.png", rng.integers(0, 255, (H, W, 3), dtype=np.uint8))
+    write_odometry_calib(seq / "calib.txt", odometry_projections(K), np.eye(4))
+    write_times(seq / "times.txt", 0.1 * np.arange(ODO_FRAMES))
+    step = np.eye(4)  # 1 m forward and 0.05 rad of yaw per frame: a gentle turn
+    step[:3, :3] = [[math.cos(0.05), 0, math.sin(0.05)], [0, 1, 0], [-math.sin(0.05), 0, math.cos(0.05)]]
+    step[2, 3] = 1.0
+    poses = [np.eye(4)]
+    for _ in range(ODO_FRAMES - 1):
+        poses.append(poses[-1] @ step)
+    poses = np.stack(poses)
+    write_poses(root / "odometry" / "poses" / "09.txt", poses)
+    return root
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    from ganvo_lite.config import Config
+    from ganvo_lite.models import build_models
+    from ganvo_lite.training import FORMAT, save_checkpoint
+
+    torch.manual_seed(0)
+    cfg = Config.preset("mini")
+    models = build_models(cfg.model)
+    path = tmp_path_factory.mktemp("ckpt") / "untrained.pt"
+    save_checkpoint(path, {"format": FORMAT, "config": cfg.to_dict(), "step": 0, "epoch": 0,
+                           "models": {k: m.state_dict() for k, m in models.items()}})
+    return path
+
+
+def test_evaluate_cli_writes_json_and_trajectories(tiny_root, checkpoint, tmp_path, capsys):
+    out = tmp_path / "eval"
+    rc = main(["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_root), "--task", "all",
+               "--sequences", "09", "--out", str(out), "--batch-size", "4"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    # Table II and Table I layouts, with the paper's rows labelled as another dataset
+    assert "abs_rel" in text and "rmse_log" in text and "Seq.09" in text and "±" in text
+    assert "GANVO (paper, KITTI)" in text and "different dataset" in text
+
+    depth = json.loads((out / "depth_results.json").read_text())
+    assert depth["num_images"] == 2 and set(ev.DEPTH_METRICS) <= set(depth["metrics"])
+    assert all(np.isfinite(v) for v in depth["metrics"].values())
+    assert [r["name"].split()[1] for r in depth["per_image"]] == ["0000000001", "0000000002"]
+    assert 0 < depth["baselines"]["constant_median_depth"]["abs_rel"] < 1
+
+    pose = json.loads((out / "pose_results.json").read_text())
+    seq = pose["sequences"]["09"]
+    assert seq["ate"]["num_snippets"] == ODO_FRAMES - 4 and np.isfinite(seq["ate"]["mean"])
+    assert np.isfinite(seq["odometry"]["t_err"]) and np.isfinite(seq["rpe"]["trans_rmse"])
+    assert "ATE = sqrt(sum |err|^2) / N" in pose["protocol"]["ate"]
+
+    gt = ev.read_kitti_trajectory(out / "trajectories" / "kitti_gt" / "09.txt")
+    pred = ev.read_kitti_trajectory(out / "trajectories" / "kitti" / "09.txt")
+    t, pred_tum = ev.read_tum_trajectory(out / "trajectories" / "tum" / "09.txt")
+    assert gt.shape == pred.shape == (ODO_FRAMES, 4, 4)
+    np.testing.assert_allclose(t, 0.1 * np.arange(ODO_FRAMES), atol=1e-9)
+    np.testing.assert_allclose(pred_tum, pred, atol=1e-6)
+    # the exported prediction is scale-aligned: starts at the gt's first pose
+    np.testing.assert_allclose(pred[0], gt[0], atol=1e-6)
+    # the exported ground truth is the sequence's camera-2 trajectory
+    from ganvo_lite.data.odometry import OdometrySequence
+
+    np.testing.assert_allclose(gt, OdometrySequence(tiny_root / "odometry", "09").poses(camera=2), atol=1e-6)
+    assert (out / "figures" / "trajectory_09.png").stat().st_size > 0
+    assert (out / "figures" / "depth_grid.png").stat().st_size > 0
+
+
+def test_evaluate_cli_depth_only_cap50_without_scaling(tiny_root, checkpoint, tmp_path):
+    out = tmp_path / "d"
+    assert main(["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_root), "--task", "depth",
+                 "--cap", "50", "--no-median-scaling", "--no-figures", "--out", str(out)]) == 0
+    depth = json.loads((out / "depth_results.json").read_text())
+    assert depth["metrics"]["abs_rel"] > 0 and depth["scale_median"] == 1.0
+    assert "not scaled" in depth["protocol"] and list(depth["paper_kitti"]) == ["GANVO cap 50m (paper, KITTI)"]
+    assert not (out / "pose_results.json").exists() and not (out / "figures").exists()
+
+
+def test_evaluate_cli_bad_checkpoint(tiny_root, tmp_path):
+    from ganvo_lite.errors import CheckpointError
+
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="bad.pt"):
+        main(["evaluate", "--checkpoint", str(bad), "--data", str(tiny_root), "--task", "depth"])
