@@ -409,3 +409,19 @@ def test_snippets_for_ate_from_three_frame_windows():
     np.testing.assert_allclose(five[..., :3, 3], ev.gt_snippet_positions(P, 5), atol=1e-9)
     assert ev.sequence_ate(P, five)["mean"] == pytest.approx(0.0, abs=1e-9)
     np.testing.assert_array_equal(ev.snippets_for_ate(five, 5), five)  # a 5-frame net: unchanged
+
+
+def test_pose_bad_inputs_are_clear_errors():
+    G = ev.constant_velocity_baseline(30)
+    with pytest.raises(ValueError, match="gt_poses has 30 poses but pred_poses has 29"):
+        ev.odometry_errors(G, G[:29], lengths=(5,))
+    bad = G.copy()
+    bad[7, 0, 3] = np.nan
+    with pytest.raises(ValueError, match=r"pred_poses\[7\] contains NaN"):
+        ev.odometry_errors(G, bad, lengths=(5,))
+    with pytest.raises(ValueError, match=r"pred_poses\[7\] contains NaN"):
+        ev.relative_pose_error(G, bad)
+    with pytest.raises(ValueError, match="pose_vecs contains NaN"):
+        ev.snippet_poses_from_vectors(np.full((4, 6), np.nan))
+    with pytest.raises(ValueError, match=r"pose_vecs must be \(N-1, 6\)"):
+        ev.snippet_poses_from_vectors(np.zeros((4, 5)))
