@@ -202,3 +202,14 @@ def test_odometry_snippets_and_speed_threshold(tmp_path):
     moving = SnippetDataset.from_kitti_odometry(root, 5, snippet_length=3, size=(10, 30), min_speed=5.0)
     # speeds (m/s, to the next frame): 10, 10, 0, 10, 10, 10 -> frame 2 removed
     assert [it["name"] for it in moving] == ["05 000001", "05 000003", "05 000004"]
+
+
+def test_augmentation_independent_of_workers(raw_root):
+    ds = SnippetDataset.from_kitti_raw(raw_root, [NAME], size=(10, 30), augment=True, seed=3)
+    ds.set_epoch(2)
+
+    def batches(workers):
+        loader = torch.utils.data.DataLoader(ds, batch_size=2, num_workers=workers, collate_fn=collate_snippets)
+        return [b["imgs"] for b in loader]
+
+    assert all(torch.equal(x, y) for x, y in zip(batches(0), batches(2)))

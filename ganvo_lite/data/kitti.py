@@ -218,7 +218,7 @@ def velodyne_to_depth(points: np.ndarray, calib_dir: str | os.PathLike, image_sh
         points: ``(N,3)`` or ``(N,4)`` velodyne points (reflectance ignored).
         calib_dir: folder with ``calib_cam_to_cam.txt`` and ``calib_velo_to_cam.txt`` (the date folder);
             ``cam_to_cam`` / ``T_velo_to_cam0`` may be passed instead to skip reading them.
-        image_shape: ``(H, W)`` of image 2.
+        image_shape: ``(H, W)`` of image 2 (a longer shape such as ``(H, W, 3)`` uses its first two).
 
     Returns:
         ``(H, W) float32`` depth in metres, 0 where no point lands.
@@ -237,7 +237,7 @@ def velodyne_to_depth(points: np.ndarray, calib_dir: str | os.PathLike, image_sh
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] not in (3, 4):
         raise ValueError(f"points must be (N,3) or (N,4), got {pts.shape}")
-    H, W = (int(s) for s in image_shape)
+    H, W = (int(s) for s in tuple(image_shape)[:2])
     calib_dir = Path(calib_dir)
     if cam_to_cam is None:
         cam_to_cam = read_calib_cam_to_cam(calib_dir / "calib_cam_to_cam.txt")
