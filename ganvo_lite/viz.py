@@ -111,11 +111,14 @@ def plot_trajectories(gt, preds: Mapping[str, object] | None = None, title: str 
 
 def depth_grid(images: Sequence, pred_depths: Sequence, gt_depths: Sequence | None = None,
                titles: Sequence[str] | None = None, max_depth: float = ev.DEPTH_CAP,
-               cmap: str = "magma_r", width: float = 9.0) -> Figure:
+               cmap: str = "magma_r", width: float = 9.0, median_scaling: bool = True) -> Figure:
     """Rows of image / predicted depth / ground-truth depth with colour bars (like Fig. 4 of the paper).
 
-    Depth panels show metres on a common scale ``[0, max_depth]`` per row (set from the ground truth
-    when given) so prediction and truth read against the same bar; invalid ground truth (0) is masked.
+    Depth panels show metres on a common scale ``[0, vmax]`` per row (vmax = 99th percentile of the
+    valid ground truth, at most ``max_depth``; ``max_depth`` without ground truth) so prediction and
+    truth read against the same bar; invalid ground truth (0) is masked. With ``median_scaling`` (and
+    ground truth) the prediction is shown times ``median(gt) / median(pred)`` over the valid pixels, as
+    the evaluation sees it; a monocular network's raw scale is arbitrary.
 
     Args:
         images: list of ``(3, H, W)`` / ``(H, W, 3)`` images in [0, 1] (or uint8).
@@ -143,6 +146,12 @@ def depth_grid(images: Sequence, pred_depths: Sequence, gt_depths: Sequence | No
             gt = _depth2d(gt_depths[i], f"gt_depths[{i}]")
             valid = gt > 0
             vmax = float(min(max_depth, np.percentile(gt[valid], 99))) if valid.any() else max_depth
+            if median_scaling and valid.any():
+                resized = ev.resize_depth(pred, gt.shape)
+                med = np.median(resized[valid])
+                if med > 0:
+                    pred = pred * (np.median(gt[valid]) / med)
+                    panels[1] = ("predicted depth [m] (median-scaled)", np.ma.masked_invalid(pred), pred)
             panels.append(("ground-truth depth [m]", np.ma.masked_where(~valid, gt), gt))
         for j, (name, data, raw) in enumerate(panels):
             ax = axes[i, j]

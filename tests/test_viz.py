@@ -56,7 +56,12 @@ def test_depth_grid_layout_and_colorbars():
     panels = [ax for ax in fig.axes if ax.get_images()]
     assert len(panels) == 2 * 3                      # image / prediction / truth per row
     assert len(fig.axes) == 2 * 3 + 2 * 2            # + one colour bar per depth panel
-    assert [ax.get_title() for ax in panels[:3]] == ["image", "predicted depth [m]", "ground-truth depth [m]"]
+    assert [ax.get_title() for ax in panels[:3]] == ["image", "predicted depth [m] (median-scaled)",
+                                                      "ground-truth depth [m]"]
+    # shown as the evaluation sees it: 5 m everywhere times median(gt)/median(pred) = 6/5
+    np.testing.assert_allclose(panels[1].get_images()[0].get_array(), 6.0)
+    # row 1 has no valid truth: the raw prediction is shown
+    np.testing.assert_allclose(panels[4].get_images()[0].get_array(), 9.0)
     # prediction and truth of a row share the colour range: row 0 from the truth (6 m)
     assert panels[1].get_images()[0].get_clim() == pytest.approx((0.0, 6.0))
     assert panels[2].get_images()[0].get_clim() == pytest.approx((0.0, 6.0))
@@ -66,6 +71,7 @@ def test_depth_grid_layout_and_colorbars():
     assert panels[0].get_ylabel() == "a"
     fig2 = viz.depth_grid(imgs[:1], preds[:1])
     assert len([ax for ax in fig2.axes if ax.get_images()]) == 2
+    assert fig2.axes[1].get_title() == "predicted depth [m]"
     with pytest.raises(ValueError, match="same length"):
         viz.depth_grid(imgs, preds[:1])
 

@@ -151,7 +151,7 @@ def evaluate_depth_task(models, cfg, args, root: Path, out: Path, device) -> dic
 
         pick = np.linspace(0, len(ds) - 1, min(3, len(ds))).round().astype(int)
         fig = depth_grid([ds[i]["imgs"][0] for i in pick], [preds[i] for i in pick], [gts[i] for i in pick],
-                         titles=[ds.samples[i].name.split("/")[-1] for i in pick], max_depth=args.cap)
+                         titles=[ds.samples[i].name.split("_drive_")[-1].replace("_sync", "") for i in pick], max_depth=args.cap)
         _save_figure(fig, out / "figures" / "depth_grid.png")
     return result
 
