@@ -23,13 +23,14 @@ class ModelConfig:
     # Output channels of E's stages. Stage i (i = 1..7) halves the resolution with a stride-2 convolution
     # (DCGAN: strided convolutions instead of pooling), so the deepest map z is 1/128 of the input.
     enc_channels: tuple = (32, 64, 128, 256, 512, 512, 512)
-    # Kernel size of each stage's strided convolution: large kernels at full resolution see more context
-    # for the same cost, as in DispNet (7, 5, then 3).
-    enc_kernels: tuple = (7, 5, 3, 3, 3, 3, 3)
-    # Convolutions per stage: 1 = only the strided one, 2 = strided + one stride-1 3x3 (DispNet has 2
-    # everywhere). The first stage keeps 1 because a stride-1 conv at 1/2 resolution is the most expensive
-    # layer of DispNet (about 1/7 of its FLOPs) and adds little.
-    enc_convs: tuple = (1, 2, 2, 2, 2, 2, 2)
+    # Kernel size of each stage's strided convolution. The stem (first conv) reads the full-resolution
+    # image, so a 5x5 there adds context for little cost (3 input channels); 3x3 elsewhere (DispNet: 7, 5, 3).
+    enc_kernels: tuple = (5, 3, 3, 3, 3, 3, 3)
+    # Convolutions per stage: 1 = only the strided one (DCGAN's discriminator layout), 2 = strided + one
+    # stride-1 3x3 (DispNet has 2 everywhere). The kitti preset uses 1 everywhere to meet the CPU
+    # inference target (27 ms at 128x416 on 2 cores); seven strided 3x3/5x5 layers already give a
+    # receptive field of 257 pixels, more than the 128-pixel image height.
+    enc_convs: tuple = (1, 1, 1, 1, 1, 1, 1)
     # Activation in E: "leaky_relu" (DCGAN uses LeakyReLU in its image -> code network, D; E plays the same
     # role, and a leak keeps gradients flowing for every pixel) or "relu".
     enc_activation: str = "leaky_relu"
@@ -40,13 +41,17 @@ class ModelConfig:
     # Output channels of G's stages from coarse to fine; stage j doubles the resolution with a
     # fractional-strided (transposed) 4x4 convolution, so there are as many stages as E has. The last
     # (full-resolution) stage is kept narrow: it runs on H*W pixels and dominates G's cost.
-    dec_channels: tuple = (256, 256, 128, 64, 32, 16, 16)
+    dec_channels: tuple = (128, 128, 64, 32, 16, 8, 8)
     # U-Net skip connections from E's stage at the same resolution into G (deviation from the paper,
     # which feeds G only z: without them, unsupervised depth at this training budget stays blurry/flat).
     skips: bool = True
     # Number of depth outputs: 1/1, 1/2, ... 1/2^(num_scales-1) of the input (multi-scale supervision,
     # deviation from the paper; coarse outputs give the photometric loss a wider basin early in training).
     num_scales: int = 4
+    # Kernel size of the output convolutions (one per scale, to one channel, then tanh). 1x1: the 3x3
+    # convolution before it already mixes neighbours, and a 3x3 conv to a single channel at full
+    # resolution costs about as much on CPU as a whole 16-channel layer.
+    out_kernel: int = 1
     # Depth range in metres: tanh output t in [-1, 1] -> disparity in [1/max_depth, 1/min_depth] -> depth.
     min_depth: float = 0.1
     max_depth: float = 100.0
@@ -64,7 +69,7 @@ class ModelConfig:
     # (target, source) pair stacked as 6 channels and ends in a global average over space.
     pose_channels: tuple = (16, 32, 64, 128, 256, 256, 256)
     # Kernel sizes of the pose CNN's convolutions.
-    pose_kernels: tuple = (7, 5, 3, 3, 3, 3, 3)
+    pose_kernels: tuple = (5, 3, 3, 3, 3, 3, 3)
     # Batch norm in the pose CNN (the paper uses BN in all layers but the outputs). With batch 4 and N = 3
     # the statistics come from 8 pairs x H x W positions per channel, which is enough; turn it off if
     # train/eval differences show up in pose.
@@ -90,7 +95,7 @@ class ModelConfig:
         if name == "mini":
             return cls(
                 enc_channels=(16, 16, 32, 64, 128, 128, 128),
-                enc_convs=(1, 1, 2, 2, 2, 2, 2),
+                enc_convs=(1, 1, 2, 2, 2, 2, 2),  # narrow layers are cheap: spend them on depth
                 dec_channels=(128, 128, 64, 32, 16, 16, 8),
                 disc_channels=(16, 32, 64, 128),
                 pose_channels=(8, 16, 32, 64, 128, 128, 128),

@@ -107,9 +107,11 @@ class Generator(nn.Module):
 
     Stage j (coarse to fine) doubles the resolution with a fractional-strided convolution, crops to the
     size of the matching E stage (or of the image for the last stage; odd sizes make ``2 * ceil(h/2)``
-    one pixel too big), concatenates E's feature at that resolution when ``skips`` is on, and merges with
-    a stride-1 3x3 convolution. BN and ReLU follow every convolution except the output ones, which are
-    3x3 convolutions to one channel followed by tanh.
+    one pixel too big) and, when ``skips`` is on, concatenates E's feature at that resolution and fuses
+    both with a stride-1 3x3 convolution (the full-resolution stage has no E feature to fuse, so it is the
+    transposed convolution alone; with ``skips=False`` G is a pure DCGAN stack of fractional-strided
+    convolutions). BN and ReLU follow every convolution except the output ones, which map to one channel
+    (kernel ``cfg.out_kernel``) and are followed by tanh.
     """
 
     def __init__(self, cfg: ModelConfig):
@@ -118,16 +120,18 @@ class Generator(nn.Module):
         self.skips = cfg.skips
         self.num_scales = cfg.num_scales
         self.ups = nn.ModuleList()
-        self.merges = nn.ModuleList()
+        self.merges = nn.ModuleDict()  # key = str(scale s): only where a skip joins
         self.heads = nn.ModuleDict()  # key = str(scale s), output at 1/2^s resolution
         c_in = cfg.enc_channels[-1]
         for j, c_out in enumerate(cfg.dec_channels):
             scale = n - 1 - j  # this stage's output is at 1/2^scale of the input
             self.ups.append(upconv_bn_relu(c_in, c_out))
-            c_skip = cfg.enc_channels[scale - 1] if (cfg.skips and scale > 0) else 0
-            self.merges.append(conv_bn_act(c_out + c_skip, c_out, 3, 1, nn.ReLU(inplace=True)))
+            if cfg.skips and scale > 0:
+                c_skip = cfg.enc_channels[scale - 1]
+                self.merges[str(scale)] = conv_bn_act(c_out + c_skip, c_out, 3, 1, nn.ReLU(inplace=True))
             if scale < cfg.num_scales:
-                head = nn.Sequential(nn.Conv2d(c_out, 1, 3, padding=1), nn.Tanh())
+                k = cfg.out_kernel
+                head = nn.Sequential(nn.Conv2d(c_out, 1, k, padding=k // 2), nn.Tanh())
                 with torch.no_grad():  # small weights, zero bias: t ~ 0, mid-range disparity, tanh not saturated
                     head[0].weight.mul_(cfg.out_init_scale)
                     head[0].bias.zero_()
@@ -144,13 +148,12 @@ class Generator(nn.Module):
             raise ValueError(f"feats must hold {n} feature maps (one per E stage), got {len(feats)}")
         x = feats[-1]
         outputs = {}
-        for j, (up, merge) in enumerate(zip(self.ups, self.merges)):
+        for j, up in enumerate(self.ups):
             scale = n - 1 - j
             h, w = feats[scale - 1].shape[-2:] if scale > 0 else tuple(image_size)
             x = up(x)[..., :h, :w]  # (B, C_j, h, w)
-            if self.skips and scale > 0:
-                x = torch.cat([x, feats[scale - 1]], dim=1)
-            x = merge(x)
+            if str(scale) in self.merges:  # skip from E at this resolution, fused by a 3x3 convolution
+                x = self.merges[str(scale)](torch.cat([x, feats[scale - 1]], dim=1))
             if str(scale) in self.heads:
                 outputs[scale] = self.heads[str(scale)](x)
         return [outputs[s] for s in range(self.num_scales)]
