@@ -1,0 +1,60 @@
+"""Benchmark section ``warp``: median time of :func:`ganvo_lite.geometry.inverse_warp`.
+
+Rows (batch 4, 3 x 128 x 416, float32, on ``ctx.device`` with the harness's thread count):
+
+- forward under ``torch.no_grad()`` (target on 2 CPU cores: <= 2.5 ms);
+- forward + backward to the depth map and the 6-vector pose (``pose_vec_to_mat`` inside, as in training);
+- the same forward built from the separate teaching steps ``depth_to_points`` -> ``project`` ->
+  ``bilinear_sample`` (unfused), for comparison with the fused version.
+"""
+from __future__ import annotations
+
+import torch
+
+from .. import geometry
+from . import BenchContext, time_call
+
+B, H, W = 4, 128, 416
+
+
+def _inputs(device: torch.device, size: tuple[int, int]):
+    gen = torch.Generator().manual_seed(0)
+    h, w = size
+    src = torch.rand(B, 3, h, w, generator=gen)
+    depth = 1.0 + 79.0 * torch.rand(B, 1, h, w, generator=gen)          # 1 .. 80 m, like KITTI
+    vec = 0.02 * torch.randn(B, 6, generator=gen)                       # a few cm and ~1 degree
+    f = 0.58 * w                                                        # KITTI-like focal length
+    K = torch.tensor([[f, 0.0, (w - 1) / 2], [0.0, 1.92 * 0.58 * h, (h - 1) / 2], [0.0, 0.0, 1.0]]).repeat(B, 1, 1)
+    return [x.to(device) for x in (src, depth, vec, K)]
+
+
+def run(ctx: BenchContext) -> list[dict]:
+    size = (32, 104) if ctx.quick else (H, W)
+    src, depth, vec, K = _inputs(ctx.device, size)
+    T = geometry.pose_vec_to_mat(vec)
+    K_inv = torch.linalg.inv(K)
+    shape = f"{B}x3x{size[0]}x{size[1]}"
+
+    def forward():
+        with torch.no_grad():
+            return geometry.inverse_warp(src, depth, T, K)
+
+    depth_p = depth.clone().requires_grad_(True)
+    vec_p = vec.clone().requires_grad_(True)
+
+    def forward_backward():
+        warped, valid = geometry.inverse_warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
+        (warped * valid).sum().backward()
+        depth_p.grad = vec_p.grad = None
+
+    def composed():
+        with torch.no_grad():
+            pix, z = geometry.project(geometry.depth_to_points(depth, K_inv), K, T)
+            warped, inside = geometry.bilinear_sample(src, pix)
+            return warped, inside * (z >= geometry.MIN_DEPTH)
+
+    return [
+        {"name": f"inverse_warp forward {shape} no_grad", **time_call(forward, ctx)},
+        {"name": f"inverse_warp forward+backward {shape} (depth, pose)", **time_call(forward_backward, ctx)},
+        {"name": f"unfused steps forward {shape} no_grad", **time_call(composed, ctx)},
+    ]
