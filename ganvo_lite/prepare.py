@@ -38,9 +38,10 @@ adds frames by name.
 
 Resuming: a folder with a ``.done.json`` made with the same options is skipped; a folder without one
 (interrupted) is cleared of its frames and redone; the lists and the manifest are rewritten at the end of
-every run. Excluded from train/val, always: the 28 Eigen test drives (:data:`EIGEN_TEST_DRIVES`) and the
-drives of a ``--test-split`` file; by default also the raw drives of odometry 09/10
-(:data:`POSE_TEST_DRIVES`), so one prepared set serves both benchmarks.
+every run. Excluded from train/val: the drives of the ``--test-split`` file, or without one the 28 Eigen
+test drives (:data:`EIGEN_TEST_DRIVES`, what real KITTI's ``eigen/test_files.txt`` names); by default
+also the raw drives of odometry 09/10 (:data:`POSE_TEST_DRIVES`), so one prepared set serves both
+benchmarks.
 """
 from __future__ import annotations
 
@@ -487,8 +488,9 @@ def prepare_kitti_raw(root: str | os.PathLike, out: str | os.PathLike, split: st
             ``splits/eigen_zhou/train_files.txt``) whose frames become the training centres.
         val_split: a split file of validation frames (e.g. ``eigen_zhou/val_files.txt``); default: with
             ``split="eigen"`` a seeded ``val_fraction`` of the drives, with a split file none.
-        test_split: the Eigen test file (``eigen/test_files.txt``); its drives are excluded as well and, with
-            ``export_gt``, its frames' velodyne depth is written to ``out/eigen_test``.
+        test_split: the Eigen test file (``eigen/test_files.txt``); its drives are excluded (instead of the
+            built-in :data:`EIGEN_TEST_DRIVES`) and, with ``export_gt``, its frames' velodyne depth is written
+            to ``out/eigen_test``.
         static_frames: optional SfMLearner-style static-frames file (see :func:`read_static_frames`).
         keep_pose_test_drives: train on the raw drives of odometry 09/10 (invalidates Table I numbers).
 
@@ -503,12 +505,14 @@ def prepare_kitti_raw(root: str | os.PathLike, out: str | os.PathLike, split: st
     summary = PrepareSummary("kitti-raw", out)
     if not root.is_dir():
         raise DataFormatError(root, "KITTI raw root folder not found")
-    excluded = {d: "Eigen test drive (Table II)" for d in EIGEN_TEST_DRIVES}
+    # The test split one evaluates on decides which drives never reach train/val; without one, the 28
+    # Eigen test drives are assumed (the real KITTI case: eigen/test_files.txt names exactly those).
     test_entries = None
     if test_split is not None:
         test_entries = _read_raw_split(test_split, root) if export_gt else read_split(test_split)
-        for e in test_entries:
-            excluded.setdefault(e.drive, f"drive of the test split {Path(test_split).name}")
+        excluded = {e.drive: f"drive of the test split {Path(test_split).name} (Table II)" for e in test_entries}
+    else:
+        excluded = {d: "Eigen test drive (Table II)" for d in EIGEN_TEST_DRIVES}
     if not keep_pose_test_drives:
         for seq, d in POSE_TEST_DRIVES.items():
             excluded.setdefault(d, f"raw drive of odometry sequence {seq} (pose benchmark test, Table I)")

@@ -109,7 +109,7 @@ def test_kitti_raw_outputs_intrinsics_static_and_exclusions(raw_root, tmp_path):
     folders = [prep.raw_folder_name(d) for d in TRAIN_DRIVES]
     assert sorted(s.written) == folders and s.skipped == []
     assert set(s.excluded) == {EIGEN_DRIVE, POSE_DRIVE}
-    assert "Eigen" in s.excluded[EIGEN_DRIVE] and "09" in s.excluded[POSE_DRIVE]
+    assert "test split" in s.excluded[EIGEN_DRIVE] and "09" in s.excluded[POSE_DRIVE]
     assert not (out / prep.raw_folder_name(EIGEN_DRIVE)).exists()
     assert not (out / prep.raw_folder_name(POSE_DRIVE)).exists()
 
@@ -176,6 +176,8 @@ def test_keep_pose_test_drives_option(raw_root, tmp_path):
     s = prep.prepare_kitti_raw(root, tmp_path / "out", "eigen", val_fraction=0.0, keep_pose_test_drives=True,
                                progress=False)
     assert prep.raw_folder_name(POSE_DRIVE) in s.written and set(s.excluded) == {EIGEN_DRIVE}
+    assert "Eigen test drive" in s.excluded[EIGEN_DRIVE]        # no test split given: the built-in 28 drives
+    assert EIGEN_DRIVE in prep.EIGEN_TEST_DRIVES and len(set(prep.EIGEN_TEST_DRIVES)) == 28
 
 
 def test_resume_after_deleting_a_drive(raw_root, tmp_path):
