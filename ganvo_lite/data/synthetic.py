@@ -1,0 +1,493 @@
+"""The miniature dataset: procedurally rendered KITTI-like drives written in the real KITTI layouts.
+
+``ensure_mini()`` renders it on first use (deterministic from its seed, ~30-60 s on 2 cores) into
+``ganvo_lite.paths.mini_root()`` and returns that folder; later calls return at once. The same readers
+that load real KITTI (:mod:`ganvo_lite.data.kitti`, :mod:`ganvo_lite.data.odometry`) load it.
+
+Layout under the root (see ``data/README.md``)::
+
+    raw/<date>/calib_cam_to_cam.txt, calib_velo_to_cam.txt, calib_imu_to_velo.txt
+    raw/<date>/<date>_drive_<NNNN>_sync/image_02/data/<10 digits>.png      128 x 416 RGB
+                                       /image_02/timestamps.txt
+                                       /velodyne_points/data/<10 digits>.bin  float32 x, y, z, reflectance
+                                       /oxts/data/<10 digits>.txt, oxts/timestamps.txt
+                                       /proj_depth/groundtruth/image_02/<10 digits>.png  uint16 m*256, 0 = sky/>80 m
+    odometry/sequences/<NN>/image_2/<6 digits>.png, calib.txt, times.txt    (NN = 09, 10: the test drives)
+    odometry/poses/<NN>.txt
+    splits/eigen_train_files.txt, eigen_val_files.txt, eigen_test_files.txt, README.txt
+    MANIFEST.json   written last: the completion marker
+
+The scenes and the renderer live in :mod:`ganvo_lite.data.synthetic_scene`.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import shutil
+import tempfile
+import time
+import uuid
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import paths
+from ..fileio import atomic_write, write_png
+from . import kitti, odometry
+from .synthetic_scene import make_scene, plan_drive, render_view
+
+__all__ = [
+    "GENERATOR_VERSION", "DEFAULT_SEED", "IMAGE_HW", "MAX_DEPTH", "DriveSpec", "DRIVES", "DATE_CALIB",
+    "intrinsics", "write_date_calib", "drive_scene", "render_drive", "render_mini", "ensure_mini", "read_manifest",
+    "lidar_scan",
+]
+
+#: Bump whenever the rendered bytes change: ``ensure_mini`` re-renders folders of another version.
+GENERATOR_VERSION = "mini-2"
+DEFAULT_SEED = 2019
+IMAGE_HW = (128, 416)  # the paper's training size
+MAX_DEPTH = 80.0  # ground-truth depth beyond this (and the sky) is written as 0 = no measurement
+FRAME_RATE = 10.0  # Hz, as KITTI
+
+
+@dataclass(frozen=True)
+class DriveSpec:
+    """One drive of the miniature dataset.
+
+    ``split``: ``"train"``, ``"val"`` or ``"test"``; ``odometry``: the odometry sequence id (``"09"``)
+    for test drives, else ``None``.
+    """
+
+    date: str
+    drive: int
+    split: str
+    n_frames: int
+    odometry: str | None = None
+
+    @property
+    def folder(self) -> str:
+        return kitti.drive_folder_name(self.date, self.drive)
+
+    @property
+    def name(self) -> str:
+        return f"{self.date}/{self.folder}"
+
+
+#: 10 train drives (two dates, like KITTI), one separate validation drive, and the two held-out test
+#: drives that also form odometry sequences 09 and 10 (as 2011_09_30 drives 0033/0034 do on KITTI).
+DRIVES = (
+    *(DriveSpec("2011_09_26", d, "train", 80) for d in (1, 3, 7, 10, 14, 17)),
+    *(DriveSpec("2011_09_30", d, "train", 80) for d in (16, 18, 20, 27)),
+    DriveSpec("2011_09_26", 19, "val", 60),
+    DriveSpec("2011_09_30", 33, "test", 100, "09"),
+    DriveSpec("2011_09_30", 34, "test", 100, "10"),
+)
+
+#: Per-date calibration: KITTI-like pinhole (fx/W ~ 0.58), LiDAR 27 cm behind and 8 cm above camera 0
+#: with a slight misalignment, IMU behind/below the LiDAR (values modelled on, not copied from, KITTI).
+DATE_CALIB = {
+    "2011_09_26": dict(f=241.4, cx=208.3, cy=63.6, velo_t=(0.004, -0.079, -0.271),
+                       velo_rpy_deg=(0.35, -0.2, 0.15), imu_t=(-0.81, 0.32, -0.80), imu_yaw_deg=0.4,
+                       latlon=(49.0110, 8.4240)),
+    "2011_09_30": dict(f=243.1, cx=207.6, cy=64.4, velo_t=(-0.002, -0.076, -0.268),
+                       velo_rpy_deg=(-0.25, 0.3, -0.1), imu_t=(-0.80, 0.31, -0.79), imu_yaw_deg=-0.3,
+                       latlon=(48.9830, 8.3940)),
+}
+_ALT0 = 115.0
+_LIDAR_ELEVATIONS_DEG = np.linspace(2.0, -14.5, 64)  # 64 rings inside camera 2's vertical field of view
+_LIDAR_AZIMUTHS_DEG = np.arange(-40.0, 40.0 + 1e-9, 1.0)
+_LIDAR_RANGE = 120.0
+
+
+def intrinsics(date: str) -> np.ndarray:
+    """``(3,3)`` intrinsics of the rectified camera 2 for ``date`` at :data:`IMAGE_HW`."""
+    cal = DATE_CALIB[date]
+    return np.array([[cal["f"], 0.0, cal["cx"]], [0.0, cal["f"], cal["cy"]], [0.0, 0.0, 1.0]])
+
+
+def _rot_rpy(rpy):
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def _extrinsics(date: str):
+    """``(T_velo_to_cam0, T_imu_to_velo)`` for ``date`` (4x4 each)."""
+    cal = DATE_CALIB[date]
+    axes = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])  # velo (x fwd, y left, z up) -> cam
+    T_vc = np.eye(4)
+    T_vc[:3, :3] = _rot_rpy(np.deg2rad(cal["velo_rpy_deg"])) @ axes
+    T_vc[:3, 3] = cal["velo_t"]
+    T_iv = np.eye(4)
+    T_iv[:3, :3] = _rot_rpy((0.0, 0.0, math.radians(cal["imu_yaw_deg"])))
+    T_iv[:3, 3] = cal["imu_t"]
+    return T_vc, T_iv
+
+
+def write_date_calib(raw_root: str | os.PathLike, date: str) -> Path:
+    """Write ``raw/<date>/calib_{cam_to_cam,velo_to_cam,imu_to_velo}.txt`` -> the date folder."""
+    folder = Path(raw_root) / date
+    H, W = IMAGE_HW
+    T_vc, T_iv = _extrinsics(date)
+    kitti.write_calib_cam_to_cam(folder / "calib_cam_to_cam.txt", intrinsics(date), (W, H))
+    kitti.write_calib_velo_to_cam(folder / "calib_velo_to_cam.txt", T_vc)
+    kitti.write_calib_imu_to_velo(folder / "calib_imu_to_velo.txt", T_iv)
+    return folder
+
+
+def _drive_seed(seed: int, spec: DriveSpec) -> np.random.SeedSequence:
+    return np.random.SeedSequence([int(seed), int(spec.date.replace("_", "")), int(spec.drive)])
+
+
+def drive_scene(spec: DriveSpec, seed: int = DEFAULT_SEED):
+    """The trajectory plan and the scene of one drive -> ``(DrivePlan, Scene)``, exactly as rendered.
+
+    ``plan.T_w_cam`` are the camera-2-to-world poses the frames were rendered with (world: z up, the
+    first camera at the origin's x, y), e.g. to check what the readers recover from the files.
+    """
+    rng = np.random.default_rng(_drive_seed(seed, spec))
+    plan = plan_drive(rng, spec.n_frames, "test" if spec.split == "test" else "train")
+    return plan, make_scene(rng, plan)
+
+
+def lidar_scan(depth: np.ndarray, luma: np.ndarray, K: np.ndarray, T_velo_to_cam2: np.ndarray) -> np.ndarray:
+    """A sparse LiDAR-like scan ``(M, 4) float32`` (x, y, z in the velodyne frame, reflectance).
+
+    64 rings x 1-degree azimuth steps inside camera 2's field of view. Each LiDAR direction is mapped to
+    the nearest camera-2 pixel centre and the point is that pixel's rendered surface point (exact: the
+    depth at pixel centres is exact), so projecting the scan back with ``P_rect_02`` lands on pixel
+    centres. (The Eigen ``velodyne_to_depth`` then shifts by one pixel, its MATLAB legacy.) Sky and
+    points beyond 120 m give no return. Reflectance: the rendered luminance, a stand-in.
+    """
+    H, W = depth.shape
+    R, t = T_velo_to_cam2[:3, :3], T_velo_to_cam2[:3, 3]
+    e, a = np.meshgrid(np.deg2rad(_LIDAR_ELEVATIONS_DEG), np.deg2rad(_LIDAR_AZIMUTHS_DEG), indexing="ij")
+    dirs_v = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    dirs_c = dirs_v @ R.T
+    ahead = dirs_c[:, 2] > 0.05
+    dirs_c = dirs_c[ahead]
+    col = np.round(K[0, 0] * dirs_c[:, 0] / dirs_c[:, 2] + K[0, 2]).astype(np.int64)
+    row = np.round(K[1, 1] * dirs_c[:, 1] / dirs_c[:, 2] + K[1, 2]).astype(np.int64)
+    inside = (col >= 0) & (col < W) & (row >= 0) & (row < H)
+    col, row = col[inside], row[inside]
+    _, first = np.unique(row * W + col, return_index=True)  # one return per pixel, kept in scan order
+    keep = np.sort(first)
+    col, row = col[keep], row[keep]
+    z = depth[row, col].astype(np.float64)
+    ok = np.isfinite(z) & (z <= _LIDAR_RANGE)
+    col, row, z = col[ok], row[ok], z[ok]
+    p_cam = np.stack([(col - K[0, 2]) / K[0, 0] * z, (row - K[1, 2]) / K[1, 1] * z, z], axis=1)
+    p_velo = (p_cam - t) @ R  # inverse of p_cam = R p_velo + t
+    return np.concatenate([p_velo, luma[row, col, None]], axis=1).astype(np.float32)
+
+
+def _yaw_change(T_w_cam: np.ndarray) -> np.ndarray:
+    """Heading ``(N,)`` (radians, unwrapped) of the camera's optical axis projected on the ground."""
+    z_axis = T_w_cam[:, :3, 2]
+    return np.unwrap(np.arctan2(z_axis[:, 1], z_axis[:, 0]))
+
+
+def render_drive(out_root: str | os.PathLike, spec: DriveSpec, seed: int = DEFAULT_SEED) -> dict:
+    """Render one drive into ``out_root/raw/<date>/<folder>`` (the date's calibration must exist).
+
+    Returns a summary dict: ``name``, ``T_w_cam2 (N,4,4)`` (list), ``times``, and statistics.
+    """
+    out_root = Path(out_root)
+    date_dir = out_root / "raw" / spec.date
+    drive_dir = date_dir / spec.folder
+    H, W = IMAGE_HW
+    K = kitti.read_calib_cam_to_cam(date_dir / "calib_cam_to_cam.txt")["P_rect_02"][:, :3]
+    T_velo_to_cam2 = kitti.transform_velo_to_cam2(date_dir)
+    T_imu_to_cam2 = kitti.transform_imu_to_cam2(date_dir)
+
+    plan, scene = drive_scene(spec, seed)
+
+    n = spec.n_frames
+    frames = [f"{i:010d}" for i in range(n)]
+    t0 = 13 * 3600 + 2 * 60 + 20.0 + 41.0 * (spec.drive % 50)  # seconds after midnight
+    times = t0 + np.arange(n) / FRAME_RATE
+    date_dash = spec.date.replace("_", "-")
+    valid_share = []
+    for i, frame in enumerate(frames):
+        out = render_view(scene, K, plan.T_w_cam[i], H, W)
+        write_png(drive_dir / "image_02" / "data" / f"{frame}.png", out["rgb"])
+        depth = out["depth"]
+        gt = np.where(depth <= MAX_DEPTH, depth, 0.0)
+        valid_share.append(float((gt > 0).mean()))
+        kitti.write_depth_png(drive_dir / "proj_depth" / "groundtruth" / "image_02" / f"{frame}.png", gt)
+        kitti.write_velodyne(drive_dir / "velodyne_points" / "data" / f"{frame}.bin",
+                             lidar_scan(depth, out["luma"], K, T_velo_to_cam2))
+    kitti.write_timestamps(drive_dir / "image_02" / "timestamps.txt", times, date=date_dash)
+    kitti.write_timestamps(drive_dir / "velodyne_points" / "timestamps.txt", times - 0.0004, date=date_dash)
+
+    lat0, lon0 = DATE_CALIB[spec.date]["latlon"]
+    T_w_imu0 = plan.T_w_cam[0] @ T_imu_to_cam2
+    yaw0 = math.atan2(T_w_imu0[1, 0], T_w_imu0[0, 0])
+    oxts = kitti.poses_to_oxts(plan.T_w_cam, T_imu_to_cam2, lat0 + 1e-4 * spec.drive, lon0, _ALT0,
+                               times=times - t0, yaw0=yaw0)
+    kitti.write_oxts(drive_dir / "oxts", oxts, times, frames=frames, date=date_dash)
+
+    yaw = _yaw_change(plan.T_w_cam)
+    steps = np.linalg.norm(np.diff(plan.T_w_cam[:, :3, 3], axis=0), axis=1)
+    return {
+        "name": spec.name,
+        "T_w_cam2": plan.T_w_cam.tolist(),
+        "times": times.tolist(),
+        "stats": {
+            "frames": n,
+            "path_length_m": round(float(steps.sum()), 2),
+            "step_min_m": round(float(steps.min()), 3),
+            "step_max_m": round(float(steps.max()), 3),
+            "total_yaw_deg": round(float(np.rad2deg(yaw[-1] - yaw[0])), 1),
+            "max_abs_yaw_change_deg": round(float(np.rad2deg(np.abs(yaw - yaw[0]).max())), 1),
+            "turns_deg": [round(float(np.rad2deg(a)), 1) for _, a, _ in plan.turns],
+            "boxes": len(scene.boxes),
+            "valid_depth_share": round(float(np.mean(valid_share)), 3),
+        },
+    }
+
+
+def _render_task(args):
+    """Worker entry point (a top-level function so that spawned processes can import it)."""
+    out_root, spec_dict, seed = args
+    with contextlib.suppress(Exception):
+        import cv2
+
+        cv2.setNumThreads(1)  # the pool provides the parallelism
+    start = time.perf_counter()
+    result = render_drive(out_root, DriveSpec(**spec_dict), seed)
+    result["seconds"] = time.perf_counter() - start
+    return result
+
+
+@contextlib.contextmanager
+def _single_threaded_env():
+    """Spawned workers inherit the environment: one BLAS/OpenMP thread each (restored afterwards)."""
+    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: "1" for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _split_lines(spec: DriveSpec, n_frames: int) -> list[str]:
+    """Eigen-style lines ``<date>/<folder> <10-digit frame> l`` for every frame with two neighbours."""
+    return [f"{spec.name} {i:010d} l" for i in range(1, n_frames - 1)]
+
+
+_SPLITS_README = """Split files of the ganvo_lite miniature dataset (Eigen-style lines: <date>/<drive folder> <frame> l).
+
+eigen_train_files.txt  every frame with both neighbours of the {n_train} train drives (static frames included;
+                       the snippet dataset drops them by speed)
+eigen_val_files.txt    the separate validation drive(s): {val}
+eigen_test_files.txt   the held-out test drives {test} (never in train/val); they are also KITTI odometry
+                       sequences {seqs} under odometry/ with ground-truth poses.
+"""
+
+
+def render_mini(root: str | os.PathLike, seed: int = DEFAULT_SEED, workers: int | None = None,
+                drives=DRIVES, verbose: bool = False) -> dict:
+    """Render the whole miniature dataset into ``root`` (created; should be empty) -> the manifest dict.
+
+    ``workers``: processes (default ``$GANVO_MINI_WORKERS`` or min(2, cpus)); 1 renders in-process.
+    Deterministic: the bytes depend only on ``seed`` and :data:`GENERATOR_VERSION`, not on ``workers``.
+    """
+    root = Path(root)
+    start = time.perf_counter()
+    raw = root / "raw"
+    for date in sorted({d.date for d in drives}):
+        write_date_calib(raw, date)
+    if workers is None:
+        workers = int(os.environ.get("GANVO_MINI_WORKERS", min(2, os.cpu_count() or 1)))
+    tasks = sorted(drives, key=lambda d: -d.n_frames)  # longest first: better load balance
+    results = {}
+    if workers <= 1:
+        for spec in tasks:
+            results[spec.name] = _render_task((str(root), asdict(spec), seed))
+    else:
+        with _single_threaded_env(), cf.ProcessPoolExecutor(
+                max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(_render_task, (str(root), asdict(spec), seed)): spec for spec in tasks}
+            for fut in cf.as_completed(futures):
+                res = fut.result()
+                results[res["name"]] = res
+                if verbose:
+                    print(f"  {res['name']}: {res['stats']['frames']} frames in {res['seconds']:.1f} s", flush=True)
+
+    # --- odometry layout for the test drives ---
+    odo = root / "odometry"
+    for spec in drives:
+        if spec.odometry is None:
+            continue
+        res = results[spec.name]
+        date_dir = raw / spec.date
+        seq_dir = odo / "sequences" / spec.odometry
+        (seq_dir / "image_2").mkdir(parents=True, exist_ok=True)
+        for i in range(spec.n_frames):
+            src = date_dir / spec.folder / "image_02" / "data" / f"{i:010d}.png"
+            dst = seq_dir / "image_2" / f"{i:06d}.png"
+            try:
+                os.link(src, dst)  # same bytes, no extra disk
+            except OSError:
+                shutil.copyfile(src, dst)
+        cam = kitti.read_calib_cam_to_cam(date_dir / "calib_cam_to_cam.txt")
+        T_velo_to_cam0 = kitti.read_calib_velo_to_cam(date_dir / "calib_velo_to_cam.txt")
+        K = cam["P_rect_02"][:, :3]
+        odometry.write_odometry_calib(seq_dir / "calib.txt", odometry.odometry_projections(K), T_velo_to_cam0)
+        times = np.asarray(res["times"])
+        odometry.write_times(seq_dir / "times.txt", times - times[0])
+        # KITTI odometry poses are camera 0's, relative to its first frame: T0_i = B^-1 T2rel_i B with
+        # B = T_cam0_to_cam2 (OdometrySequence.poses(camera=2) turns them back into camera-2 poses)
+        T2 = np.asarray(res["T_w_cam2"])
+        B = kitti.transform_cam0_to_cam2(cam)
+        rel = np.linalg.inv(T2[0]) @ T2
+        odometry.write_poses(odo / "poses" / f"{spec.odometry}.txt", np.linalg.inv(B) @ rel @ B)
+
+    # --- splits ---
+    by_split = {s: [d for d in drives if d.split == s] for s in ("train", "val", "test")}
+    splits = root / "splits"
+    for split, specs in by_split.items():
+        lines = [line for d in specs for line in _split_lines(d, d.n_frames)]
+        with atomic_write(splits / f"eigen_{split}_files.txt", "w") as f:
+            f.write("\n".join(lines) + ("\n" if lines else ""))
+    with atomic_write(splits / "README.txt", "w") as f:
+        f.write(_SPLITS_README.format(n_train=len(by_split["train"]),
+                                      val=", ".join(d.name for d in by_split["val"]) or "none",
+                                      test=", ".join(d.name for d in by_split["test"]),
+                                      seqs=", ".join(d.odometry for d in by_split["test"] if d.odometry)))
+
+    manifest = {
+        "generator": "ganvo_lite.data.synthetic",
+        "generator_version": GENERATOR_VERSION,
+        "seed": int(seed),
+        "image_hw": list(IMAGE_HW),
+        "frame_rate_hz": FRAME_RATE,
+        "max_depth_m": MAX_DEPTH,
+        "drives": [dict(name=d.name, date=d.date, drive=d.drive, split=d.split, frames=d.n_frames,
+                        odometry_sequence=d.odometry, **{k: v for k, v in results[d.name]["stats"].items()
+                                                         if k != "frames"}) for d in drives],
+        "train_drives": [d.name for d in by_split["train"]],
+        "val_drives": [d.name for d in by_split["val"]],
+        "test_drives": [d.name for d in by_split["test"]],
+        "odometry_sequences": {d.odometry: d.name for d in drives if d.odometry},
+        "splits": {s: f"splits/eigen_{s}_files.txt" for s in by_split},
+        "frames": {s: int(sum(d.n_frames for d in specs)) for s, specs in by_split.items()},
+    }
+    with atomic_write(root / "MANIFEST.json", "w") as f:  # last: marks the folder complete
+        json.dump(manifest, f, indent=1)
+        f.write("\n")
+    if verbose:
+        print(f"rendered {sum(d.n_frames for d in drives)} frames of {len(drives)} drives in "
+              f"{time.perf_counter() - start:.1f} s with {workers} worker(s) -> {root}", flush=True)
+    return manifest
+
+
+def read_manifest(root: str | os.PathLike) -> dict | None:
+    """The ``MANIFEST.json`` of ``root`` as a dict, or ``None`` if missing or unreadable."""
+    path = Path(root) / "MANIFEST.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _is_current(root: Path, seed: int | None) -> bool:
+    m = read_manifest(root)
+    return bool(m) and m.get("generator_version") == GENERATOR_VERSION and (seed is None or m.get("seed") == seed)
+
+
+def _remove_orphans(root: Path) -> None:
+    """Delete temporary render folders (``.<name>.tmp-<pid>-*``, ``.<name>.old-<pid>-*``) left by dead
+    processes (killed mid-render). Only called while holding the render lock; POSIX only (there
+    ``os.kill(pid, 0)`` merely probes, on Windows it would terminate)."""
+    if os.name != "posix":
+        return
+    for p in root.parent.glob(f".{root.name}.*-*-*"):
+        parts = p.name[len(root.name) + 2:].split("-")
+        if len(parts) != 3 or parts[0] not in ("tmp", "old") or not parts[1].isdigit():
+            continue
+        try:
+            os.kill(int(parts[1]), 0)  # signal 0: only checks that the process exists
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except (PermissionError, OSError):
+            pass  # alive (another user's) or not checkable: leave it
+
+
+@contextlib.contextmanager
+def _render_lock(root: Path):
+    """An exclusive advisory lock (a file in the system temp folder named after ``root``) while rendering, so that concurrent processes (test
+    workers, notebooks) wait for one render instead of each rendering a copy. Released automatically if
+    the holder dies. Where ``fcntl`` is missing (Windows) there is no lock; the atomic ``os.replace``
+    still keeps the folder consistent and the loser of a race discards its copy."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    key = hashlib.sha1(str(root.resolve()).encode()).hexdigest()[:16]
+    with open(Path(tempfile.gettempdir()) / f"ganvo_lite_mini_{key}.lock", "a+") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
+def ensure_mini(root: str | os.PathLike | None = None, seed: int | None = None, *, force: bool = False,
+                workers: int | None = None, verbose: bool = False, drives=DRIVES) -> Path:
+    """Return the root of the miniature dataset, rendering it first if needed.
+
+    Args:
+        root: target folder (default :func:`ganvo_lite.paths.mini_root`).
+        seed: ``None`` accepts any complete dataset of the current :data:`GENERATOR_VERSION`; an int
+            also requires that seed (rendering with it if needed; ``None`` renders :data:`DEFAULT_SEED`).
+        force: re-render even if a current dataset is there.
+        workers: render processes (see :func:`render_mini`); ``drives``: the drive list (tests use tiny ones).
+
+    The dataset is rendered into a temporary sibling folder and moved into place with ``os.replace``,
+    so readers never see half a dataset. Concurrent callers wait on a lock file (in the system temp
+    folder) and then find the dataset ready; without the lock (Windows) the loser of a race
+    discards its copy.
+    """
+    root = Path(root) if root is not None else paths.mini_root()
+    if not force and _is_current(root, seed):
+        return root
+    root.parent.mkdir(parents=True, exist_ok=True)
+    with _render_lock(root):
+        # whoever held the lock before us may have rendered it meanwhile
+        if not force and _is_current(root, seed):
+            return root
+        _remove_orphans(root)
+        tmp = root.parent / f".{root.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        try:
+            render_mini(tmp, DEFAULT_SEED if seed is None else seed, workers=workers, drives=drives, verbose=verbose)
+            if root.exists() and (force or not _is_current(root, seed)):
+                # move the stale (old version, other seed or incomplete) folder aside, then delete it
+                trash = root.parent / f".{root.name}.old-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+                with contextlib.suppress(FileNotFoundError):
+                    os.replace(root, trash)
+                    shutil.rmtree(trash, ignore_errors=True)
+            try:
+                os.replace(tmp, root)
+            except OSError:
+                if not _is_current(root, seed):  # not a lost race (lock-less platform): a real error
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)  # the loser of a race, or a failed render
+    return root

@@ -1,0 +1,1075 @@
+"""Procedural KITTI-like street scenes and a vectorised numpy ray caster (no GPU, no OpenGL).
+
+The world (metres, right-handed) has ``x, y`` on the ground and ``z`` up; the road surface is the plane
+``z = 0``. A scene is a road that follows a smooth centre-line path, textured ground (asphalt with lane
+markings, sidewalks, gravel), a list of axis-aligned-in-yaw boxes (buildings, parked cars, poles, signs,
+crates) and a sky at infinity.
+
+Why it looks the way it does (the unsupervised losses only work if these hold):
+
+- *Photometric consistency.* Every colour is a function of the world point alone: textures are anchored
+  to the surfaces (world ``x, y`` on the ground, face coordinates on boxes), lighting is constant and
+  Lambertian (one shade per face, never view-dependent), nothing moves. The sky depends only on the ray
+  direction, which is what a surface at infinity looks like.
+- *Texture richness.* Training collapses on bland images, so every surface carries high-contrast,
+  multi-scale texture (noise octaves, bricks, tiles, windows, lane paint), times a large-scale
+  modulation so that the tiles never repeat visibly.
+- *No aliasing.* A moving camera sees aliased textures flicker, which breaks photometric consistency.
+  Textures are sampled from mip pyramids with trilinear filtering at the pixel's footprint on the
+  surface, and the lane markings are anti-aliased analytically.
+
+Pixel convention: pixel ``(row r, column c)`` is the ray through ``K^-1 [c, r, 1]`` (integer pixel
+coordinates are pixel centres, the convention of the library's ``pixel_grid``). The returned depth is
+the camera ``z`` of that ray's first hit (not the ray length), ``inf`` for the sky.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "TEX_SIZE", "Materials", "TextureBank", "make_texture_bank", "Path2D", "Box", "Scene", "render_view",
+    "camera_rays", "RoadStyle",
+]
+
+TEX_SIZE = 256  # texels per side of every texture tile (a power of two: wrap-around with a bit mask)
+_LEVELS = int(math.log2(TEX_SIZE)) + 1  # mip levels 256, 128, ..., 1
+
+
+# ----------------------------------------------------------------------------------------------------
+# textures
+# ----------------------------------------------------------------------------------------------------
+class Materials:
+    """Indices of the textures in a :class:`TextureBank` (one tile each)."""
+
+    MOD = 0  # grey large-scale modulation (multiplies every surface, breaks tile repetition)
+    ASPHALT = 1
+    SIDEWALK = 2
+    VERGE = 3
+    BRICK = 4
+    PLASTER = 5
+    PANEL = 6
+    CAR_BODY = 7
+    CAR_CABIN = 8
+    TYRE = 9
+    CRATE = 10
+    METAL = 11
+    SIGN = 12
+    CLOUDS = 13
+    ROOF = 14
+    COUNT = 15
+
+
+#: Texels per metre of each material (the tile covers TEX_SIZE / scale metres).
+TEXELS_PER_METRE = np.array([
+    TEX_SIZE / 61.0,   # MOD: one tile per 61 m (a period unrelated to every other tile)
+    TEX_SIZE / 4.0,    # ASPHALT: 1.6 cm per texel
+    TEX_SIZE / 4.0,    # SIDEWALK: 8 x 8 paving slabs of 0.5 m
+    TEX_SIZE / 5.0,    # VERGE
+    TEX_SIZE / 3.0,    # BRICK: one window bay (3 m) per tile, one floor (3 m) high
+    TEX_SIZE / 3.0,    # PLASTER
+    TEX_SIZE / 3.0,    # PANEL
+    TEX_SIZE / 4.5,    # CAR_BODY
+    TEX_SIZE / 4.5,    # CAR_CABIN
+    TEX_SIZE / 2.0,    # TYRE
+    TEX_SIZE / 2.0,    # CRATE
+    TEX_SIZE / 2.0,    # METAL
+    TEX_SIZE / 0.6,    # SIGN: the plate is 0.6 m wide
+    TEX_SIZE / (2 * math.pi),  # CLOUDS: texels per radian of azimuth
+    TEX_SIZE / 6.0,    # ROOF
+])
+
+
+def _noise(rng: np.random.Generator, size: int = TEX_SIZE, beta: float = 1.0, fmin: float = 1.0,
+           fmax: float | None = None, aniso: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+    """Periodic (tileable) band-limited noise ``(size, size)`` with zero mean and unit std.
+
+    White noise is filtered in the Fourier domain by ``1 / f^beta`` between ``fmin`` and ``fmax`` cycles
+    per tile; ``aniso`` stretches the frequencies (``(1, 6)`` gives streaks along x). Periodicity comes
+    for free from the discrete Fourier transform, so the tile wraps without seams.
+    """
+    fmax = size / 2 if fmax is None else fmax
+    f = np.fft.fftfreq(size) * size
+    fx, fy = np.meshgrid(f * aniso[0], f * aniso[1])
+    r = np.sqrt(fx**2 + fy**2)
+    amp = np.where((r >= fmin) & (r <= fmax), np.maximum(r, 1e-6) ** -beta, 0.0)
+    spec = (rng.standard_normal((size, size)) + 1j * rng.standard_normal((size, size))) * amp
+    img = np.fft.ifft2(spec).real
+    return (img - img.mean()) / (img.std() + 1e-12)
+
+
+def _grid_lines(coord: np.ndarray, period: float, width: float) -> np.ndarray:
+    """1 on lines of ``width`` texels every ``period`` texels along ``coord``, 0 elsewhere (soft edges)."""
+    d = np.abs(((coord + period / 2) % period) - period / 2)
+    return np.clip(width / 2 + 0.5 - d, 0.0, 1.0)
+
+
+def _cells(rng: np.random.Generator, coord_x: np.ndarray, coord_y: np.ndarray, px: float, py: float,
+           offset_rows: bool = False) -> np.ndarray:
+    """Random value in [-1, 1] per rectangular cell (bricks, slabs); rows optionally offset by half."""
+    row = np.floor(coord_y / py).astype(int)
+    shift = (row % 2) * (px / 2) if offset_rows else 0.0
+    col = np.floor((coord_x + shift) / px).astype(int)
+    n_rows, n_cols = int(np.ceil(TEX_SIZE / py)) + 1, int(np.ceil(TEX_SIZE / px)) + 2
+    values = rng.uniform(-1, 1, (n_rows, n_cols))
+    return values[row % n_rows, col % n_cols]
+
+
+def _windows(yy, xx, rng, glass, frame, x0, x1, y0, y1):
+    """Paint one window (glass with a frame and a cross bar) into the bay tile; returns (rgb, mask)."""
+    S = TEX_SIZE
+    inside = (xx >= x0 * S) & (xx < x1 * S) & (yy >= y0 * S) & (yy < y1 * S)
+    fw = 5
+    inner = (xx >= x0 * S + fw) & (xx < x1 * S - fw) & (yy >= y0 * S + fw) & (yy < y1 * S - fw)
+    bar = inner & ((np.abs(xx - (x0 + x1) * S / 2) < 2) | (np.abs(yy - (y0 + 0.4 * (y1 - y0)) * S) < 2))
+    g = glass[None, None, :] * (1.0 + 0.25 * _noise(rng, beta=1.5, fmax=16)[..., None])
+    # a vertical sky-reflection gradient baked into the glass (fixed on the surface, not view-dependent)
+    g = g * (0.7 + 0.6 * (yy / S))[..., None]
+    rgb = np.where(inner[..., None] & ~bar[..., None], g, frame[None, None, :])
+    return rgb, inside
+
+
+def _facade(rng, kind: int) -> np.ndarray:
+    """One bay (3 m x 3 m, one floor) of a facade: wall material plus a window. Rows = height up."""
+    S = TEX_SIZE
+    yy, xx = np.mgrid[0:S, 0:S].astype(np.float64)
+    if kind == Materials.BRICK:
+        bw, bh = 24.0, 9.0  # ~0.28 m x 0.105 m bricks
+        cell = _cells(rng, xx, yy, bw, bh, offset_rows=True)
+        brick = 0.62 + 0.18 * cell[..., None] * np.array([1.0, 0.8, 0.7])
+        brick = brick * np.array([1.0, 0.62, 0.48]) + 0.05 * _noise(rng, beta=0.6)[..., None]
+        mortar = np.maximum(_grid_lines(yy, bh, 1.6), _grid_lines(xx + (np.floor(yy / bh) % 2) * bw / 2, bw, 1.6))
+        wall = brick * (1 - mortar[..., None]) + 0.82 * mortar[..., None]
+    elif kind == Materials.PLASTER:
+        n = 0.10 * _noise(rng, beta=1.0, fmin=2) + 0.05 * _noise(rng, beta=0.3, fmin=16)
+        stains = 0.12 * np.clip(_noise(rng, beta=2.0, fmax=8), -1, 2)
+        wall = (0.80 + n - stains)[..., None] * np.ones(3)
+        wall = wall - 0.25 * _grid_lines(yy, S, 3.0)[..., None]  # floor cornice
+    else:  # PANEL: large concrete panels with dark joints
+        n = 0.08 * _noise(rng, beta=0.8, fmin=2)
+        cell = _cells(rng, xx, yy, S / 2, S / 2)
+        wall = (0.66 + 0.08 * cell + n)[..., None] * np.ones(3)
+        joints = np.maximum(_grid_lines(xx, S / 2, 2.5), _grid_lines(yy, S / 2, 2.5))
+        wall = wall * (1 - 0.6 * joints[..., None])
+    glass = rng.uniform(0.12, 0.3) * np.array([0.8, 0.95, 1.15])
+    frame = rng.uniform(0.75, 0.95) * np.ones(3) if kind != Materials.PANEL else 0.25 * np.ones(3)
+    win, mask = _windows(yy, xx, rng, glass, frame, 0.25, 0.75, 0.30, 0.82)
+    out = np.where(mask[..., None], win, wall)
+    sill = (xx >= 0.22 * S) & (xx < 0.78 * S) & (yy >= 0.27 * S) & (yy < 0.30 * S)
+    out = np.where(sill[..., None], 0.95, out)
+    return out
+
+
+def _material_tile(rng: np.random.Generator, m: int) -> np.ndarray:
+    """RGB tile ``(S, S, 3)`` in [0, 1] of material ``m`` (colour tints are applied per object later)."""
+    S = TEX_SIZE
+    yy, xx = np.mgrid[0:S, 0:S].astype(np.float64)
+    grey = np.ones(3)
+    if m == Materials.MOD:
+        v = 1.0 + 0.28 * np.clip(_noise(rng, beta=1.2, fmin=1, fmax=24), -2.5, 2.5)
+        return v[..., None] * grey
+    if m == Materials.ASPHALT:
+        base = 0.36 + 0.10 * _noise(rng, beta=0.8, fmin=1) + 0.06 * _noise(rng, beta=0.0, fmin=40)
+        stones = np.clip(_noise(rng, beta=0.2, fmin=30) - 1.6, 0, 1) * 0.5  # bright aggregate
+        cracks = np.clip(0.06 - np.abs(_noise(rng, beta=1.6, fmin=2, fmax=24)), 0, 0.06) / 0.06
+        patches = 0.10 * np.clip(_noise(rng, beta=2.0, fmax=6), -1.5, 1.5)
+        v = (base + stones - patches) * (1 - 0.55 * cracks)
+        return v[..., None] * np.array([1.0, 1.0, 1.03])
+    if m == Materials.SIDEWALK:
+        cell = _cells(rng, xx, yy, S / 8, S / 8)
+        joints = np.maximum(_grid_lines(xx, S / 8, 2.0), _grid_lines(yy, S / 8, 2.0))
+        v = 0.64 + 0.10 * cell + 0.08 * _noise(rng, beta=0.7, fmin=4)
+        v = v * (1 - 0.45 * joints)
+        return v[..., None] * np.array([1.0, 0.97, 0.92])
+    if m == Materials.VERGE:
+        n1, n2 = _noise(rng, beta=1.3, fmin=1), _noise(rng, beta=0.4, fmin=8)
+        grass = np.clip(n1, -1, 1)[..., None] * 0.5 + 0.5
+        green = np.array([0.30, 0.45, 0.18]) * (0.8 + 0.35 * n2[..., None])
+        gravel = np.array([0.55, 0.50, 0.42]) * (0.8 + 0.3 * n2[..., None])
+        return green * grass + gravel * (1 - grass)
+    if m in (Materials.BRICK, Materials.PLASTER, Materials.PANEL):
+        return _facade(rng, m)
+    if m == Materials.CAR_BODY:
+        v = 0.85 + 0.04 * _noise(rng, beta=1.0, fmin=2)
+        seams = _grid_lines(xx, S / 4, 1.5) * (yy > 0.08 * S)  # door gaps every ~1.1 m
+        v = v * (1 - 0.5 * seams)
+        v = np.where(yy < 0.05 * S, 0.35, v)  # dark sill along the bottom
+        stripe = (yy > 0.11 * S) & (yy < 0.125 * S)  # a chrome trim line
+        v = np.where(stripe, 1.0, v)
+        return v[..., None] * grey
+    if m == Materials.CAR_CABIN:
+        pillar = _grid_lines(xx, S / 4, 8.0)
+        glass = (0.14 + 0.06 * (yy / S) + 0.03 * _noise(rng, beta=1.0, fmin=2))[..., None] * np.array([0.8, 0.9, 1.1])
+        body = np.full((S, S, 3), 0.8)
+        return glass * (1 - pillar[..., None]) + body * pillar[..., None]
+    if m == Materials.TYRE:
+        v = 0.12 + 0.05 * _noise(rng, beta=0.5, fmin=2)
+        return v[..., None] * grey
+    if m == Materials.CRATE:
+        planks = _cells(rng, xx, yy, S, S / 8)
+        grain = _noise(rng, beta=1.0, fmin=2, aniso=(0.15, 1.0))
+        v = 0.7 + 0.12 * planks + 0.08 * grain
+        gaps = _grid_lines(yy, S / 8, 2.0)
+        return (v * (1 - 0.6 * gaps))[..., None] * grey
+    if m == Materials.METAL:
+        v = 0.62 + 0.10 * _noise(rng, beta=0.7, fmin=2, aniso=(1.0, 0.1)) + 0.1 * _grid_lines(yy, S / 2, 3)
+        return v[..., None] * np.array([0.95, 0.97, 1.0])
+    if m == Materials.SIGN:
+        r = np.sqrt((xx - S / 2) ** 2 + (yy - S / 2) ** 2)
+        ring = (r > 0.36 * S) & (r < 0.48 * S)
+        v = np.where(ring[..., None], 1.0, 0.95 * grey * np.ones((S, S, 3)))
+        v = np.where((r >= 0.48 * S)[..., None], 0.3, v)
+        glyph = (np.abs(xx - S / 2) < 0.2 * S) & (np.abs(yy - S / 2) < 0.06 * S)
+        return np.where(glyph[..., None], 0.1, v)
+    if m == Materials.CLOUDS:
+        v = 0.5 + 0.5 * np.clip(_noise(rng, beta=1.4, fmin=2, fmax=64, aniso=(1.0, 2.0)), -1.5, 1.5) / 1.5
+        return v[..., None] * grey
+    if m == Materials.ROOF:
+        v = 0.4 + 0.1 * _noise(rng, beta=1.0, fmin=2)
+        return v[..., None] * np.array([0.9, 0.85, 0.85])
+    raise ValueError(f"unknown material {m}")
+
+
+class TextureBank:
+    """All material tiles with their mip pyramids.
+
+    ``levels[m][l]`` is level ``l`` of material ``m``: ``(S >> l, S >> l, 3) float32``, made by 2x2 box
+    filtering (exact for periodic tiles). Lookups use OpenCV's ``remap`` (bilinear, wrap-around) inside
+    one mip level at a time; :meth:`sample` blends two levels (trilinear filtering).
+    """
+
+    def __init__(self, tiles: np.ndarray):
+        if tiles.ndim != 4 or tiles.shape[1:] != (TEX_SIZE, TEX_SIZE, 3):
+            raise ValueError(f"tiles must be (M, {TEX_SIZE}, {TEX_SIZE}, 3), got {tiles.shape}")
+        self.count = len(tiles)
+        self.levels = []
+        for tile in tiles.astype(np.float64):
+            pyramid = [tile]
+            for _ in range(1, _LEVELS):
+                t = pyramid[-1]
+                pyramid.append(0.25 * (t[0::2, 0::2] + t[1::2, 0::2] + t[0::2, 1::2] + t[1::2, 1::2]))
+            self.levels.append([np.ascontiguousarray(p, dtype=np.float32) for p in pyramid])
+
+    def sample_level(self, material: int, u: np.ndarray, v: np.ndarray, level: int) -> np.ndarray:
+        """Bilinear lookup ``(N, 3) float32`` of one material in one fixed mip ``level``.
+
+        ``u, v`` are ``(N,)`` texel coordinates at level 0 (column, row; texel centres at half-integers),
+        any real value: tiles repeat.
+        """
+        size = TEX_SIZE >> level
+        # wrap first: remap's fixed-point maps only hold coordinates up to +-32767
+        x = np.mod(np.asarray(u, dtype=np.float64) / (1 << level) - 0.5, size).astype(np.float32)
+        y = np.mod(np.asarray(v, dtype=np.float64) / (1 << level) - 0.5, size).astype(np.float32)
+        n = len(x)
+        cols = 1024  # remap wants maps of fewer than 32767 rows and columns: fold the list into a 2-D map
+        rows = -(-n // cols)
+        pad = rows * cols - n
+        if pad:
+            x = np.concatenate([x, np.zeros(pad, np.float32)])
+            y = np.concatenate([y, np.zeros(pad, np.float32)])
+        out = cv2.remap(self.levels[material][level], x.reshape(rows, cols), y.reshape(rows, cols),
+                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        return out.reshape(-1, 3)[:n]
+
+    def sample(self, material: np.ndarray, u: np.ndarray, v: np.ndarray, lod: np.ndarray) -> np.ndarray:
+        """Trilinear (mip-mapped) lookup with wrap-around.
+
+        Args:
+            material: ``(N,)`` int material index per sample.
+            u, v: ``(N,)`` texel coordinates at level 0 (column, row); any real value, tiles repeat.
+            lod: ``(N,)`` level of detail, ``log2`` of the pixel footprint in level-0 texels.
+
+        Returns:
+            ``(N, 3) float32`` colour.
+        """
+        lod = np.clip(np.asarray(lod, dtype=np.float64), 0.0, _LEVELS - 1.0)
+        l0 = np.minimum(np.floor(lod).astype(np.int64), _LEVELS - 2)
+        frac = (lod - l0).astype(np.float32)[:, None]
+        key = np.asarray(material, dtype=np.int64) * _LEVELS + l0
+        order = np.argsort(key, kind="stable")
+        keys, starts = np.unique(key[order], return_index=True)
+        ends = np.r_[starts[1:], len(order)]
+        out = np.empty((len(key), 3), dtype=np.float32)
+        for k, a, b in zip(keys, starts, ends):
+            m, l = divmod(int(k), _LEVELS)
+            idx = order[a:b]
+            c0 = self.sample_level(m, u[idx], v[idx], l)
+            c1 = self.sample_level(m, u[idx], v[idx], l + 1)
+            out[idx] = c0 + (c1 - c0) * frac[idx]
+        return out
+
+
+def make_texture_bank(rng: np.random.Generator) -> TextureBank:
+    """Generate every material tile from ``rng`` (deterministic) -> :class:`TextureBank`."""
+    tiles = np.stack([_material_tile(rng, m) for m in range(Materials.COUNT)])
+    return TextureBank(np.clip(tiles, 0.0, 1.0))
+
+
+# ----------------------------------------------------------------------------------------------------
+# the road centre line
+# ----------------------------------------------------------------------------------------------------
+class Path2D:
+    """A smooth planar curve sampled densely by arc length: the road's centre line (the camera's lane).
+
+    Args:
+        s: ``(M,)`` increasing arc length (metres), uniformly spaced.
+        xy: ``(M, 2)`` world positions; ``heading``: ``(M,)`` tangent angle (radians, from +x towards +y).
+
+    Path coordinates of a world point: ``s`` (arc length of the closest centre-line point) and ``d``
+    (signed lateral offset, positive to the left of the direction of travel).
+    """
+
+    def __init__(self, s: np.ndarray, xy: np.ndarray, heading: np.ndarray, grid_cell: float = 2.0,
+                 grid_margin: float = 40.0):
+        self.s = np.asarray(s, dtype=np.float64)
+        self.xy = np.asarray(xy, dtype=np.float64)
+        self.heading = np.asarray(heading, dtype=np.float64)
+        self.ds = float(self.s[1] - self.s[0])
+        # A coarse world-anchored grid of starting guesses for the closest-point search. The guess
+        # depends only on the grid cell (not on the camera), so path coordinates are a fixed function
+        # of the world point and the ground texture does not flicker between frames.
+        lo = self.xy.min(axis=0) - grid_margin
+        hi = self.xy.max(axis=0) + grid_margin
+        self.grid_lo = lo
+        self.grid_cell = grid_cell
+        nx, ny = (np.ceil((hi - lo) / grid_cell).astype(int) + 1)
+        gx, gy = np.meshgrid(lo[0] + grid_cell * np.arange(nx), lo[1] + grid_cell * np.arange(ny), indexing="ij")
+        cells = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        step = max(1, int(round(1.0 / self.ds)))  # search over 1 m samples, refined by Newton below
+        coarse = self.xy[::step].astype(np.float32)
+        best = np.empty(len(cells), dtype=np.int64)
+        for i in range(0, len(cells), 4096):
+            c = cells[i:i + 4096].astype(np.float32)
+            d2 = ((c[:, None, :] - coarse[None, :, :]) ** 2).sum(-1)
+            best[i:i + 4096] = np.argmin(d2, axis=1)
+        self.grid_s = self.s[::step][best].reshape(nx, ny)
+
+    def at(self, s: np.ndarray):
+        """Position ``(N, 2)`` and heading ``(N,)`` at arc lengths ``s`` (linear interpolation)."""
+        s = np.asarray(s, dtype=np.float64)
+        x = np.interp(s, self.s, self.xy[:, 0])
+        y = np.interp(s, self.s, self.xy[:, 1])
+        return np.stack([x, y], axis=-1), np.interp(s, self.s, np.unwrap(self.heading))
+
+    def to_path_coords(self, xy: np.ndarray, iterations: int = 5):
+        """World points ``(N, 2)`` -> ``(s (N,), d (N,))``: closest-point arc length and signed offset."""
+        xy = np.asarray(xy, dtype=np.float64)
+        idx = np.floor((xy - self.grid_lo) / self.grid_cell + 0.5).astype(np.int64)
+        ix = np.clip(idx[:, 0], 0, self.grid_s.shape[0] - 1)
+        iy = np.clip(idx[:, 1], 0, self.grid_s.shape[1] - 1)
+        s = self.grid_s[ix, iy]
+        heading = np.unwrap(self.heading)
+        for _ in range(iterations):  # Newton-like steps along the tangent; converge fast near the road
+            px = np.interp(s, self.s, self.xy[:, 0])
+            py = np.interp(s, self.s, self.xy[:, 1])
+            h = np.interp(s, self.s, heading)
+            s = np.clip(s + (xy[:, 0] - px) * np.cos(h) + (xy[:, 1] - py) * np.sin(h), self.s[0], self.s[-1])
+        px = np.interp(s, self.s, self.xy[:, 0])
+        py = np.interp(s, self.s, self.xy[:, 1])
+        h = np.interp(s, self.s, heading)
+        d = -(xy[:, 0] - px) * np.sin(h) + (xy[:, 1] - py) * np.cos(h)
+        return s, d
+
+    def min_distance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance ``(N,)`` from each point to the densely sampled centre line (brute force)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        d2 = ((xy[:, None, :] - self.xy[None, ::2, :]) ** 2).sum(-1)
+        return np.sqrt(d2.min(axis=1))
+
+
+@dataclass
+class RoadStyle:
+    """Lateral layout of the street in path coordinates ``d`` (metres, positive = left of travel).
+
+    The camera drives on the centre line ``d = 0`` of its lane.
+    """
+
+    road_right: float = -4.0      # right kerb
+    road_left: float = 6.0        # left kerb
+    centre_line: float = 1.75     # dashed line between the two driving lanes
+    line_width: float = 0.14
+    dash_period: float = 9.0
+    dash_length: float = 3.0
+    sidewalk: float = 2.5         # sidewalk width beyond each kerb
+    paint: tuple = (0.93, 0.93, 0.90)
+
+
+# ----------------------------------------------------------------------------------------------------
+# boxes
+# ----------------------------------------------------------------------------------------------------
+@dataclass
+class Box:
+    """A box standing on (or floating above) the ground, rotated about the vertical axis.
+
+    ``center`` is the (x, y) centre of the footprint, ``z0`` the height of its bottom, ``yaw`` the
+    direction of its local x axis, ``size = (length along local x, width along local y, height)``.
+    ``material``/``top_material`` index :class:`Materials`; ``tint`` multiplies the texture colour.
+    """
+
+    center: tuple
+    z0: float
+    yaw: float
+    size: tuple
+    material: int
+    top_material: int | None = None
+    tint: tuple = (1.0, 1.0, 1.0)
+    u_offset: float = 0.0
+
+
+def _box_faces(box: Box):
+    """The 5 visible-side faces (4 walls + top) of ``box`` as rows of plane parameters.
+
+    Each face: origin ``o`` (a corner), in-plane unit axes ``e1`` (to the viewer's right when seen from
+    outside) and ``e2`` (up for walls), extents ``w, h``, outward normal ``n``, and texture offsets
+    ``(u0, v0)`` so that bricks run on around corners and window rows sit at fixed heights.
+    """
+    cx, cy = box.center
+    L, Wd, H = box.size
+    c, s = math.cos(box.yaw), math.sin(box.yaw)
+    ex, ey, ez = np.array([c, s, 0.0]), np.array([-s, c, 0.0]), np.array([0.0, 0.0, 1.0])
+    ctr = np.array([cx, cy, box.z0])
+    faces = []
+    u = box.u_offset
+    # walls in counter-clockwise order seen from above, each e1 pointing along the perimeter
+    walls = [
+        (ex, ctr + ex * L / 2 - ey * Wd / 2, ey, Wd),    # +x wall
+        (ey, ctr + ey * Wd / 2 + ex * L / 2, -ex, L),    # +y wall
+        (-ex, ctr - ex * L / 2 + ey * Wd / 2, -ey, Wd),  # -x wall
+        (-ey, ctr - ey * Wd / 2 - ex * L / 2, ex, L),    # -y wall
+    ]
+    for n, o, e1, w in walls:
+        faces.append((o, e1, ez, w, H, n, box.material, u, box.z0))
+        u += w
+    top = box.material if box.top_material is None else box.top_material
+    faces.append((ctr + ez * H - ex * L / 2 - ey * Wd / 2, ex, ey, L, Wd, ez, top, box.u_offset, 0.0))
+    return faces
+
+
+@dataclass
+class Scene:
+    """Everything needed to render a view.
+
+    ``path`` may be ``None`` (then the ground is plain asphalt everywhere, handy for tests).
+    ``sun`` is a unit vector towards the sun (Lambertian shading, constant per face).
+    """
+
+    textures: TextureBank
+    boxes: list = field(default_factory=list)
+    path: Path2D | None = None
+    road: RoadStyle = field(default_factory=RoadStyle)
+    sun: tuple = (0.4, 0.3, 0.866)
+    ambient: float = 0.62
+    diffuse: float = 0.45
+    sky_horizon: tuple = (0.86, 0.88, 0.9)
+    sky_zenith: tuple = (0.38, 0.55, 0.85)
+    tex_offset: tuple = (0.0, 0.0)  # shifts the ground textures (different drives, different asphalt)
+
+    def __post_init__(self):
+        self._build_faces()
+
+    def _build_faces(self):
+        rows = [f for b in self.boxes for f in _box_faces(b)]
+        tints = [b.tint for b in self.boxes for _ in range(5)]
+        n = len(rows)
+        self.face_o = np.array([r[0] for r in rows], dtype=np.float64).reshape(n, 3)
+        self.face_e1 = np.array([r[1] for r in rows], dtype=np.float64).reshape(n, 3)
+        self.face_e2 = np.array([r[2] for r in rows], dtype=np.float64).reshape(n, 3)
+        self.face_w = np.array([r[3] for r in rows], dtype=np.float64)
+        self.face_h = np.array([r[4] for r in rows], dtype=np.float64)
+        self.face_n = np.array([r[5] for r in rows], dtype=np.float64).reshape(n, 3)
+        self.face_mat = np.array([r[6] for r in rows], dtype=np.int64)
+        self.face_uv0 = np.array([(r[7], r[8]) for r in rows], dtype=np.float64).reshape(n, 2)
+        sun = np.asarray(self.sun, dtype=np.float64)
+        sun = sun / np.linalg.norm(sun)
+        shade = self.ambient + self.diffuse * np.clip(self.face_n @ sun, 0.0, None)
+        self.face_colour = (np.array(tints, dtype=np.float64).reshape(n, 3) * shade[:, None]).astype(np.float32)
+        self.ground_shade = float(self.ambient + self.diffuse * max(sun[2], 0.0))
+        # corners of every face (n, 4, 3) for culling
+        o, a, b = self.face_o, self.face_e1 * self.face_w[:, None], self.face_e2 * self.face_h[:, None]
+        self.face_corners = np.stack([o, o + a, o + a + b, o + b], axis=1)
+
+
+# ----------------------------------------------------------------------------------------------------
+# rendering
+# ----------------------------------------------------------------------------------------------------
+def camera_rays(K: np.ndarray, H: int, W: int):
+    """Normalised image coordinates of pixel centres: ``xn (W,) = (c - cx)/fx``, ``yn (H,) = (r - cy)/fy``.
+
+    The ray of pixel (r, c) in camera coordinates is ``(xn[c], yn[r], 1)`` (unit z, so the hit parameter
+    along it *is* the depth).
+    """
+    K = np.asarray(K, dtype=np.float64)
+    xn = (np.arange(W) - K[0, 2]) / K[0, 0]
+    yn = (np.arange(H) - K[1, 2]) / K[1, 1]
+    return xn, yn
+
+
+_NEAR = 0.05
+#: The modulation tile holds only frequencies below 24 cycles per tile, so its 64x64 level 2 is
+#: already band-limited enough for every footprint met below ~200 m: one bilinear lookup suffices.
+_MOD_LEVEL = 2
+
+
+def _clip_near(corners: np.ndarray) -> np.ndarray:
+    """Clip a convex polygon ``(k, 3)`` (camera coordinates) to ``z >= _NEAR`` (Sutherland-Hodgman)."""
+    out = []
+    k = len(corners)
+    for i in range(k):
+        p, q = corners[i], corners[(i + 1) % k]
+        pin, qin = p[2] >= _NEAR, q[2] >= _NEAR
+        if pin:
+            out.append(p)
+        if pin != qin:
+            t = (_NEAR - p[2]) / (q[2] - p[2])
+            out.append(p + t * (q - p))
+    return np.array(out)
+
+
+def _face_rects(corners_c: np.ndarray, K: np.ndarray, H: int, W: int) -> np.ndarray:
+    """Screen rectangles ``(F, 4)`` = (r0, r1, c0, c1), half-open and clamped, around faces given by
+    their camera-frame corners ``(F, 4, 3)``. Faces crossing the camera plane are clipped first."""
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    z = corners_c[..., 2]
+    umin = np.empty(len(z))
+    umax, vmin, vmax = np.empty_like(umin), np.empty_like(umin), np.empty_like(umin)
+    front = z.min(axis=1) >= _NEAR
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = fx * corners_c[front, :, 0] / z[front] + cx
+        v = fy * corners_c[front, :, 1] / z[front] + cy
+    umin[front], umax[front], vmin[front], vmax[front] = u.min(1), u.max(1), v.min(1), v.max(1)
+    for j in np.nonzero(~front)[0]:  # few faces: the ones beside and over the camera
+        poly = _clip_near(corners_c[j])
+        if len(poly) < 3:
+            umin[j], umax[j], vmin[j], vmax[j] = 0, -1, 0, -1
+            continue
+        u = fx * poly[:, 0] / poly[:, 2] + cx
+        v = fy * poly[:, 1] / poly[:, 2] + cy
+        umin[j], umax[j], vmin[j], vmax[j] = u.min(), u.max(), v.min(), v.max()
+    big = 1e6  # keep the float -> int conversion safe for faces that project far off screen
+    c0 = np.clip(np.floor(np.clip(umin, -big, big)), 0, W).astype(np.int64)
+    c1 = np.clip(np.ceil(np.clip(umax, -big, big)) + 1, 0, W).astype(np.int64)
+    r0 = np.clip(np.floor(np.clip(vmin, -big, big)), 0, H).astype(np.int64)
+    r1 = np.clip(np.ceil(np.clip(vmax, -big, big)) + 1, 0, H).astype(np.int64)
+    return np.stack([r0, r1, c0, c1], axis=1)
+
+
+def _cast_faces(scene, visible, corners_c, R, c, K, xn, yn, zbuf, fid, abuf, bbuf, batches: int = 3) -> None:
+    """Intersect every pixel ray inside each visible face's screen rectangle with that face and keep
+    the nearest hit per pixel in the buffers (a z-buffer; ties go to the lower face index, so the
+    result does not depend on any processing order).
+
+    All (face, pixel) candidates of a batch are one flat array. Batches go from near to far faces so
+    that candidates already hidden behind nearer surfaces (or the road) are dropped before the
+    intersection arithmetic: a speed-up only.
+    """
+    H, W = zbuf.shape
+    rect = _face_rects(corners_c, K, H, W)
+    h = np.maximum(rect[:, 1] - rect[:, 0], 0)
+    w = np.maximum(rect[:, 3] - rect[:, 2], 0)
+    keep = h * w > 0
+    visible, rect, w, count, corners_c = visible[keep], rect[keep], w[keep], (h * w)[keep], corners_c[keep]
+    if not len(visible):
+        return
+    near_z = np.maximum(corners_c[..., 2].min(axis=1), _NEAR)  # no point of the face is nearer
+    # face planes in camera coordinates
+    o = (scene.face_o[visible] - c) @ R
+    n = scene.face_n[visible] @ R
+    e1 = scene.face_e1[visible] @ R
+    e2 = scene.face_e2[visible] @ R
+    n_o, e1_o, e2_o = np.einsum("ij,ij->i", n, o), np.einsum("ij,ij->i", e1, o), np.einsum("ij,ij->i", e2, o)
+    zflat, fflat, aflat, bflat = zbuf.ravel(), fid.ravel(), abuf.ravel(), bbuf.ravel()
+    order = np.argsort(near_z, kind="stable")
+    for sel in np.array_split(order, min(batches, len(order))):
+        face = np.repeat(sel, count[sel])  # candidate -> index into visible
+        start = np.cumsum(count[sel]) - count[sel]
+        q = np.arange(len(face)) - np.repeat(start, count[sel])
+        wf = w[face]
+        pix = (rect[face, 0] + q // wf) * W + rect[face, 2] + q % wf
+        front = zflat[pix] > near_z[face]  # otherwise already hidden
+        face, pix = face[front], pix[front]
+        if not len(face):
+            continue
+        xs, ys = xn[pix % W], yn[pix // W]
+        nf, e1f, e2f = n[face], e1[face], e2[face]
+        den = nf[:, 0] * xs + nf[:, 1] * ys + nf[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = n_o[face] / den
+        a = t * (e1f[:, 0] * xs + e1f[:, 1] * ys + e1f[:, 2]) - e1_o[face]
+        b = t * (e2f[:, 0] * xs + e2f[:, 1] * ys + e2f[:, 2]) - e2_o[face]
+        k = visible[face]
+        hit = (den < -1e-12) & (t > _NEAR) & (t < zflat[pix]) & (a >= 0) & (a <= scene.face_w[k]) \
+            & (b >= 0) & (b <= scene.face_h[k])
+        if not hit.any():
+            continue
+        pix, t, a, b, k = pix[hit], t[hit], a[hit], b[hit], k[hit]
+        srt = np.lexsort((k, t, pix))  # by pixel, then depth, then face index
+        ps = pix[srt]
+        first = srt[np.r_[True, ps[1:] != ps[:-1]]]
+        p = pix[first]
+        better = (t[first] < zflat[p]) | ((t[first] == zflat[p]) & (k[first] < fflat[p]))
+        first, p = first[better], p[better]
+        zflat[p] = t[first]
+        fflat[p] = k[first]
+        aflat[p] = a[first]
+        bflat[p] = b[first]
+
+
+def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int) -> dict:
+    """Ray-cast one view.
+
+    Args:
+        scene: the :class:`Scene`.
+        K: ``(3,3)`` intrinsics; ``T_w_cam``: ``(4,4)`` camera-to-world pose (camera x right, y down,
+            z forward); ``H, W``: image size.
+
+    Returns:
+        dict with ``rgb (H, W, 3) uint8``, ``depth (H, W) float32`` camera-z in metres (``inf`` = sky),
+        ``face (H, W) int64`` (face index, -1 ground, -2 sky) and ``luma (H, W) float32`` in [0, 1].
+    """
+    K = np.asarray(K, dtype=np.float64)
+    T = np.asarray(T_w_cam, dtype=np.float64)
+    if K.shape != (3, 3):
+        raise ValueError(f"K must be (3,3), got {K.shape}")
+    if T.shape != (4, 4):
+        raise ValueError(f"T_w_cam must be (4,4), got {T.shape}")
+    R, c = T[:3, :3], T[:3, 3]
+    f_mean = 0.5 * (K[0, 0] + K[1, 1])
+    xn, yn = camera_rays(K, H, W)
+
+    zbuf = np.full((H, W), np.inf)
+    fid = np.full((H, W), -2, dtype=np.int64)
+    abuf = np.zeros((H, W))
+    bbuf = np.zeros((H, W))
+
+    # --- ground plane z_w = 0: hit where the ray points downwards in the world ---
+    dz = R[2, 0] * xn[None, :] + R[2, 1] * yn[:, None] + R[2, 2]  # world z of the ray (H, W)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tg = np.where(dz < -1e-12, -c[2] / dz, np.inf)
+    ground = np.isfinite(tg) & (tg > 0)
+    zbuf[ground] = tg[ground]
+    fid[ground] = -1
+
+    # --- boxes: cull faces, then intersect each face's plane inside its screen rectangle ---
+    nf = len(scene.face_w)
+    if nf:
+        Rt = R.T
+        corners_c = (scene.face_corners - c) @ Rt.T  # (nf, 4, 3) in camera coordinates
+        facing = np.einsum("ij,ij->i", scene.face_n, c - scene.face_o) > 1e-9
+        x, y, z = corners_c[..., 0], corners_c[..., 1], corners_c[..., 2]
+        fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+        outside = (
+            np.all(z < _NEAR, axis=1)
+            | np.all(fx * x + cx * z < 0, axis=1)                      # left of column 0
+            | np.all(fx * x + (cx - (W - 1)) * z > 0, axis=1)          # right of the last column
+            | np.all(fy * y + cy * z < 0, axis=1)                      # above row 0
+            | np.all(fy * y + (cy - (H - 1)) * z > 0, axis=1)          # below the last row
+            | np.all(z > 400.0, axis=1)
+        )
+        visible = np.nonzero(facing & ~outside)[0]
+        if len(visible):
+            _cast_faces(scene, visible, corners_c[visible], R, c, K, xn, yn, zbuf, fid, abuf, bbuf)
+
+    rgb = np.zeros((H, W, 3), dtype=np.float32)
+    ray_norm = np.sqrt(xn[None, :] ** 2 + yn[:, None] ** 2 + 1.0)  # |(xn, yn, 1)|
+
+    # --- shade box pixels ---
+    bm = fid >= 0
+    if bm.any():
+        k = fid[bm]
+        t = zbuf[bm]
+        rows, cols = np.nonzero(bm)
+        dirs = np.stack([xn[cols], yn[rows], np.ones(len(rows))], axis=1)
+        n_cam = scene.face_n[k] @ R
+        cos = np.abs(np.einsum("ij,ij->i", n_cam, dirs)) / ray_norm[bm]
+        mat = scene.face_mat[k]
+        scale = TEXELS_PER_METRE[mat]
+        footprint = t * ray_norm[bm] / (f_mean * np.sqrt(np.maximum(cos, 0.03)))  # metres per pixel
+        u = (abuf[bm] + scene.face_uv0[k, 0]) * scale
+        v = (bbuf[bm] + scene.face_uv0[k, 1]) * scale
+        col = scene.textures.sample(mat, u, v, np.log2(footprint * scale))
+        # large-scale modulation, anchored to the face (its world-fixed offsets)
+        mscale = TEXELS_PER_METRE[Materials.MOD]
+        mod = scene.textures.sample_level(Materials.MOD, (abuf[bm] + scene.face_uv0[k, 0] + 7.3 * k) * mscale,
+                                          (bbuf[bm] + scene.face_uv0[k, 1]) * mscale, _MOD_LEVEL)
+        rgb[bm] = col * mod * scene.face_colour[k]
+
+    # --- shade ground pixels ---
+    gm = fid == -1
+    if gm.any():
+        rows, cols = np.nonzero(gm)
+        t = zbuf[gm]
+        dirs = np.stack([xn[cols], yn[rows], np.ones(len(rows))], axis=1)
+        hit = c[None, :2] + t[:, None] * (dirs @ R[:2, :].T)  # world x, y of the hit
+        cos = np.abs(dz[gm]) / ray_norm[gm]
+        footprint = t * ray_norm[gm] / (f_mean * np.sqrt(np.maximum(cos, 0.03)))
+        rgb[gm] = _shade_ground(scene, hit, footprint)
+
+    # --- sky: a gradient over elevation plus faint clouds, both functions of the ray direction only ---
+    sm = fid == -2
+    if sm.any():
+        rows, cols = np.nonzero(sm)
+        dirs = np.stack([xn[cols], yn[rows], np.ones(len(rows))], axis=1) @ R.T
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        elev = np.arcsin(np.clip(dirs[:, 2], -1, 1))
+        azim = np.arctan2(dirs[:, 1], dirs[:, 0])
+        w = np.clip(elev / 0.6, 0, 1)[:, None] ** 0.7
+        base = (1 - w) * np.asarray(scene.sky_horizon) + w * np.asarray(scene.sky_zenith)
+        sc = TEXELS_PER_METRE[Materials.CLOUDS]
+        clouds = scene.textures.sample_level(Materials.CLOUDS, azim * sc, np.tan(np.clip(elev, 0.0, 1.2)) * sc * 3.0,
+                                             int(np.clip(round(math.log2(sc / f_mean * 3.0)), 0, _LEVELS - 1)))
+        rgb[sm] = base * (0.92 + 0.16 * clouds)
+
+    rgb8 = np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
+    luma = (rgb8.astype(np.float32) @ np.array([0.299, 0.587, 0.114], dtype=np.float32)) / 255.0
+    return {"rgb": rgb8, "depth": zbuf.astype(np.float32), "face": fid, "luma": luma}
+
+
+def _coverage(dist: np.ndarray, half_width: float, footprint: np.ndarray) -> np.ndarray:
+    """Share of a pixel's footprint (a box filter ``footprint`` metres wide, centred at signed distance
+    ``dist`` from a band's middle) that falls on the band ``[-half_width, half_width]``: analytic
+    anti-aliasing of paint lines."""
+    fp = np.maximum(footprint, 1e-6)
+    overlap = np.minimum(dist + fp / 2, half_width) - np.maximum(dist - fp / 2, -half_width)
+    return np.clip(overlap, 0.0, None) / fp
+
+
+def _shade_ground(scene: Scene, xy: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    """Colour ``(N, 3)`` of ground points ``xy (N, 2)`` seen with pixel ``footprint (N,)`` metres."""
+    tex = scene.textures
+    n = len(xy)
+    gx = xy[:, 0] + scene.tex_offset[0]
+    gy = xy[:, 1] + scene.tex_offset[1]
+    mscale = TEXELS_PER_METRE[Materials.MOD]
+    mod = tex.sample_level(Materials.MOD, gx * mscale, gy * mscale, _MOD_LEVEL)
+    if scene.path is None:
+        sc = TEXELS_PER_METRE[Materials.ASPHALT]
+        col = tex.sample(np.full(n, Materials.ASPHALT), gx * sc, gy * sc, np.log2(footprint * sc))
+        return col * mod * scene.ground_shade
+    road = scene.road
+    s, d = scene.path.to_path_coords(xy)
+    # material by lateral band: asphalt between the kerbs, sidewalk slabs (aligned with the road),
+    # then gravel/grass; the kerb edges are blended over the pixel footprint
+    mat = np.full(n, Materials.ASPHALT)
+    on_walk = ((d > road.road_left) & (d < road.road_left + road.sidewalk)) | \
+              ((d < road.road_right) & (d > road.road_right - road.sidewalk))
+    mat[on_walk] = Materials.SIDEWALK
+    mat[(d >= road.road_left + road.sidewalk) | (d <= road.road_right - road.sidewalk)] = Materials.VERGE
+    sc = TEXELS_PER_METRE[mat]
+    use_sd = mat == Materials.SIDEWALK
+    u = np.where(use_sd, s, gx) * sc
+    v = np.where(use_sd, d, gy) * sc
+    col = tex.sample(mat, u, v, np.log2(footprint * sc))
+    col = col * mod
+    # lane paint: solid edge lines inside both kerbs and the dashed centre line
+    hw = road.line_width / 2
+    paint = _coverage(d - (road.road_right + 0.3), hw, footprint)
+    paint = np.maximum(paint, _coverage(d - (road.road_left - 0.3), hw, footprint))
+    along = (s % road.dash_period) - road.dash_length / 2
+    dash = _coverage(along, road.dash_length / 2, footprint)
+    paint = np.maximum(paint, _coverage(d - road.centre_line, hw, footprint) * dash)
+    paint = (paint * (0.85 + 0.15 * mod[:, 0])).astype(np.float32)[:, None]  # worn paint
+    col = col * (1 - paint) + np.asarray(road.paint, dtype=np.float32) * paint
+    # kerb stones: a light band on the sidewalk side of each kerb
+    kerb = np.maximum(_coverage(d - (road.road_left + 0.1), 0.1, footprint),
+                      _coverage(d - (road.road_right - 0.1), 0.1, footprint)).astype(np.float32)[:, None]
+    col = col * (1 - kerb) + 0.8 * kerb
+    return col * scene.ground_shade
+
+
+# ----------------------------------------------------------------------------------------------------
+# trajectories
+# ----------------------------------------------------------------------------------------------------
+def _smooth_interp(n: int, idx: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Values at ``0..n-1`` through control points ``(idx, values)`` with cosine easing in between."""
+    t = np.arange(n, dtype=np.float64)
+    k = np.clip(np.searchsorted(idx, t, side="right") - 1, 0, len(idx) - 2)
+    a = np.clip((t - idx[k]) / (idx[k + 1] - idx[k]), 0, 1)
+    w = 0.5 - 0.5 * np.cos(np.pi * a)
+    return values[k] * (1 - w) + values[k + 1] * w
+
+
+def _turn_profile(s: np.ndarray, centre: float, angle: float, length: float, ramp: float = 0.3) -> np.ndarray:
+    """Curvature (1/m) of a turn by ``angle`` radians over ``length`` metres of arc centred at ``centre``.
+
+    Trapezoidal in arc length (ramps of ``ramp * length`` at both ends, like a clothoid entry), so the
+    heading changes smoothly and the integral is exactly ``angle``.
+    """
+    x = (s - (centre - length / 2)) / length  # 0..1 across the turn
+    r = ramp
+    shape = np.clip(np.minimum(x / r, (1 - x) / r), 0, 1)
+    area = 1 - r  # integral of the trapezoid over x in [0, 1]
+    return shape * angle / (length * area)
+
+
+@dataclass
+class DrivePlan:
+    """Random choices for one drive (see :func:`plan_drive`).
+
+    ``frame_s (N,)`` arc length of each frame along ``path``; ``T_w_cam (N,4,4)`` camera-2-to-world poses;
+    ``speeds (N-1,)`` metres between consecutive frames; ``turns`` list of (centre s, angle rad, length m).
+    """
+
+    path: Path2D
+    frame_s: np.ndarray
+    T_w_cam: np.ndarray
+    speeds: np.ndarray
+    turns: list
+    s_range: tuple
+
+
+def plan_drive(rng: np.random.Generator, n_frames: int, kind: str, camera_height: float = 1.65) -> DrivePlan:
+    """Draw a camera trajectory: speed profile, curving path with turns, small pitch/roll/yaw jitter.
+
+    ``kind``: ``"train"``/``"val"`` (gentle curves, 0-2 turns of 30-90 deg, usually a near-static stop) or
+    ``"test"`` (always one 65-90 deg turn over ~30-40 m plus a milder one, speeds 0.3-1.5 m/frame).
+    """
+    if n_frames < 4:
+        raise ValueError(f"n_frames must be >= 4, got {n_frames}")
+    steps = n_frames - 1
+    # --- speed profile (metres per frame at 10 Hz) ---
+    for _ in range(100):
+        n_ctrl = max(2, steps // 14 + 2)
+        idx = np.linspace(0, steps - 1, n_ctrl) + np.r_[0, rng.uniform(-3, 3, n_ctrl - 2), 0]
+        idx = np.sort(np.clip(idx, 0, steps - 1))
+        idx[-1] = max(idx[-1], idx[-2] + 1)
+        vals = rng.uniform(0.3, 1.5, n_ctrl)
+        v = _smooth_interp(steps, idx, vals)
+        if kind != "test" or (v.max() - v.min() > 0.8 and v.min() < 0.55):
+            break
+    if kind != "test" and rng.random() < 0.75 and steps > 30:
+        # a near-static stop (waiting at a crossing): the car almost halts for 6-10 frames
+        start = int(rng.integers(8, steps - 20))
+        length = int(rng.integers(6, 11))
+        ramp = 4
+        t = np.arange(steps)
+        w = np.clip(np.minimum((t - start + ramp) / ramp, (start + length + ramp - t) / ramp), 0, 1)
+        v = v * (1 - w) + rng.uniform(0.0, 0.04) * w
+    frame_s = np.concatenate([[0.0], np.cumsum(v)])
+    total = float(frame_s[-1])
+
+    # --- curvature along the arc length ---
+    s_lo, s_hi = -45.0, total + 110.0
+    ds = 0.25
+    s = np.arange(s_lo, s_hi + ds, ds)
+    amp = rng.uniform(0.0, 1.0 / 250.0)
+    kappa = amp * np.sin(2 * np.pi * s / rng.uniform(60, 160) + rng.uniform(0, 2 * np.pi))
+    turns = []
+    if kind == "test":
+        sign = rng.choice([-1.0, 1.0])
+        length = rng.uniform(32, 40)
+        centre = rng.uniform(0.4, 0.6) * total
+        turns.append((centre, sign * np.deg2rad(rng.uniform(65, 90)), length))
+        # a milder turn the other way, away from the first (either earlier or later)
+        centre2 = centre + rng.choice([-1, 1]) * (length / 2 + rng.uniform(20, 30))
+        if centre2 < 10 or centre2 > total + 30:
+            centre2 = centre - np.sign(centre2 - centre) * (length / 2 + 25)
+        turns.append((centre2, -sign * np.deg2rad(rng.uniform(25, 45)), rng.uniform(25, 32)))
+    else:
+        n_turns = int(rng.choice([0, 1, 1, 2]))
+        for _ in range(n_turns):
+            for _try in range(20):
+                length = rng.uniform(25, 42)
+                centre = rng.uniform(0.1, 1.0) * total
+                if all(abs(centre - c) > (length + L) / 2 + 5 for c, _, L in turns):
+                    turns.append((centre, rng.choice([-1.0, 1.0]) * np.deg2rad(rng.uniform(30, 90)), length))
+                    break
+    for centre, angle, length in turns:
+        kappa = kappa + _turn_profile(s, centre, angle, length)
+    heading0 = rng.uniform(-np.pi, np.pi)
+    # integrate heading and position from s = 0 (the first frame sits at the origin)
+    i0 = int(round(-s_lo / ds))
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
+    heading = heading - heading[i0] + heading0
+    step = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    xy = np.concatenate([[[0.0, 0.0]], np.cumsum(0.5 * (step[1:] + step[:-1]) * ds, axis=0)])
+    xy = xy - xy[i0]
+    path = Path2D(s, xy, heading)
+
+    # --- camera poses: on the lane with a slow lateral drift, jitter as functions of arc length ---
+    def wobble(amplitude, wavelengths):
+        out = np.zeros_like(frame_s)
+        for lam in wavelengths:
+            out += np.sin(2 * np.pi * frame_s / lam + rng.uniform(0, 2 * np.pi))
+        return amplitude * out / len(wavelengths)
+
+    lateral = wobble(0.25, rng.uniform(30, 80, 2))
+    pitch = wobble(np.deg2rad(0.6), rng.uniform(4, 20, 3))
+    roll = wobble(np.deg2rad(0.4), rng.uniform(5, 25, 3))
+    yaw = wobble(np.deg2rad(0.5), rng.uniform(10, 40, 2))
+    height = camera_height + wobble(0.01, rng.uniform(3, 10, 2))
+    pos, psi = path.at(frame_s)
+    T = np.zeros((n_frames, 4, 4))
+    for i in range(n_frames):
+        f = np.array([math.cos(psi[i]), math.sin(psi[i]), 0.0])
+        left = np.array([-math.sin(psi[i]), math.cos(psi[i]), 0.0])
+        R0 = np.stack([-left, np.array([0.0, 0.0, -1.0]), f], axis=1)  # columns: camera x, y, z in world
+        R = R0 @ _rx(pitch[i]) @ _ry(yaw[i]) @ _rz(roll[i])
+        T[i, :3, :3] = R
+        T[i, :3, 3] = [pos[i, 0] + lateral[i] * left[0], pos[i, 1] + lateral[i] * left[1], height[i]]
+        T[i, 3, 3] = 1.0
+    return DrivePlan(path=path, frame_s=frame_s, T_w_cam=T, speeds=v, turns=turns, s_range=(s_lo, s_hi))
+
+
+def _rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+# ----------------------------------------------------------------------------------------------------
+# street layout
+# ----------------------------------------------------------------------------------------------------
+_FACADE_TINTS = {
+    Materials.BRICK: [(1.0, 1.0, 1.0), (0.9, 0.95, 1.0), (1.05, 0.95, 0.85), (0.8, 0.8, 0.8)],
+    Materials.PLASTER: [(1.0, 0.95, 0.8), (0.95, 0.8, 0.75), (0.8, 0.9, 1.0), (1.0, 1.0, 1.0), (0.85, 0.95, 0.8)],
+    Materials.PANEL: [(1.0, 1.0, 1.0), (0.85, 0.85, 0.9), (1.0, 0.95, 0.85)],
+}
+_CAR_COLOURS = [(0.85, 0.1, 0.1), (0.1, 0.2, 0.7), (0.95, 0.95, 0.95), (0.15, 0.15, 0.15), (0.7, 0.72, 0.75),
+                (0.1, 0.45, 0.2), (0.9, 0.75, 0.1), (0.45, 0.2, 0.1)]
+_CRATE_COLOURS = [(0.75, 0.55, 0.3), (0.2, 0.5, 0.25), (0.2, 0.35, 0.7), (0.55, 0.55, 0.55), (0.8, 0.4, 0.1)]
+_SIGN_COLOURS = [(0.9, 0.1, 0.1), (0.1, 0.3, 0.85), (0.95, 0.8, 0.1)]
+
+
+def _footprint_points(center, yaw, L, W, step=1.0):
+    """Points ``(M, 2)`` along the outline of a rotated rectangle (corners included)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    corners = np.array([(-L / 2, -W / 2), (L / 2, -W / 2), (L / 2, W / 2), (-L / 2, W / 2)])
+    pts = []
+    for k in range(4):
+        a, b = corners[k], corners[(k + 1) % 4]
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / step)) + 1)
+        pts.append(a + np.linspace(0, 1, n)[:-1, None] * (b - a))
+    p = np.concatenate(pts)
+    return np.asarray(center) + np.stack([p[:, 0] * c - p[:, 1] * s, p[:, 0] * s + p[:, 1] * c], axis=1)
+
+
+def _place(path: Path2D, s_c: float, d_c: float, yaw_offset: float = 0.0):
+    """World centre and yaw of an object at path coordinates ``(s_c, d_c)``, aligned with the road."""
+    p, h = path.at(np.array([s_c]))
+    h = float(h[0])
+    centre = p[0] + d_c * np.array([-math.sin(h), math.cos(h)])
+    return (float(centre[0]), float(centre[1])), h + yaw_offset
+
+
+def _clear(path: Path2D, centre, yaw, L, W, side: int, d_min: float) -> bool:
+    """True if the footprint stays on its side of the road at least ``d_min`` from the centre line."""
+    pts = _footprint_points(centre, yaw, L, W)
+    if path.min_distance(pts).min() < d_min:
+        return False
+    _, d = path.to_path_coords(pts)
+    return bool(np.all(side * d >= d_min - 0.05))
+
+
+def make_layout(rng: np.random.Generator, plan: DrivePlan, road: RoadStyle) -> list:
+    """Buildings, parked cars, poles with signs and crates along ``plan.path`` -> list of :class:`Box`."""
+    path = plan.path
+    s_lo, s_hi = plan.s_range
+    boxes: list[Box] = []
+    kappa_at = lambda s: abs(np.interp(s + 0.5, path.s, np.unwrap(path.heading)) -
+                             np.interp(s - 0.5, path.s, np.unwrap(path.heading)))
+
+    for side, kerb in ((-1, road.road_right), (1, road.road_left)):
+        walk_out = abs(kerb) + road.sidewalk
+        # --- front row of buildings ---
+        s = s_lo
+        while s < s_hi:
+            length = rng.uniform(6, 20)
+            setback = rng.uniform(0.3, 5.0) if rng.random() > 0.15 else rng.uniform(6, 12)
+            depth = rng.uniform(8, 14)
+            height = rng.uniform(4.5, 16)
+            mat = int(rng.choice([Materials.BRICK, Materials.PLASTER, Materials.PANEL]))
+            tints = _FACADE_TINTS[mat]
+            tint = np.array(tints[rng.integers(len(tints))]) * rng.uniform(0.85, 1.1)
+            d_front = walk_out + setback
+            centre, yaw = _place(path, s + length / 2, side * (d_front + depth / 2))
+            for _try in range(3):  # on the inside of a turn, shorten the building until it fits
+                if _clear(path, centre, yaw, length, depth, side, walk_out + 0.2):
+                    boxes.append(Box(centre, 0.0, yaw, (length, depth, height), mat, Materials.ROOF,
+                                     tuple(tint), u_offset=rng.uniform(0, 3)))
+                    break
+                length *= 0.6
+                centre, yaw = _place(path, s + length / 2, side * (d_front + depth / 2))
+            gap = rng.uniform(0.0, 2.5) if rng.random() > 0.12 else rng.uniform(6, 12)
+            s += length + gap
+        # --- back row: tall blocks that fill the gaps so that side streets show facades, not void ---
+        s = s_lo
+        while s < s_hi:
+            length = rng.uniform(12, 30)
+            d_front = walk_out + rng.uniform(18, 30)
+            depth = rng.uniform(10, 20)
+            mat = int(rng.choice([Materials.PLASTER, Materials.PANEL, Materials.BRICK]))
+            tints = _FACADE_TINTS[mat]
+            tint = np.array(tints[rng.integers(len(tints))]) * rng.uniform(0.8, 1.0)
+            centre, yaw = _place(path, s + length / 2, side * (d_front + depth / 2))
+            if _clear(path, centre, yaw, length, depth, side, walk_out + 6):
+                boxes.append(Box(centre, 0.0, yaw, (length, depth, rng.uniform(10, 24)), mat, Materials.ROOF,
+                                 tuple(tint), u_offset=rng.uniform(0, 3)))
+            s += length + rng.uniform(0, 3)
+        # --- parked cars in the parking strip along the kerb ---
+        d_car = kerb - side * 1.0
+        s = s_lo + rng.uniform(0, 8)
+        while s < s_hi:
+            L, Wd = rng.uniform(3.8, 4.8), rng.uniform(1.7, 1.9)
+            if rng.random() < 0.6 and kappa_at(s) < 0.012:
+                centre, yaw = _place(path, s + L / 2, d_car, rng.uniform(-0.04, 0.04))
+                if _clear(path, centre, yaw, L, Wd, side, 1.8):
+                    colour = np.array(_CAR_COLOURS[rng.integers(len(_CAR_COLOURS))])
+                    h_body = rng.uniform(0.65, 0.85)
+                    boxes.append(Box(centre, 0.12, yaw, (L - 0.3, Wd - 0.1, 0.3), Materials.TYRE))
+                    boxes.append(Box(centre, 0.35, yaw, (L, Wd, h_body), Materials.CAR_BODY, Materials.CAR_BODY,
+                                     tuple(colour), u_offset=rng.uniform(0, 4.5)))
+                    cab_shift = rng.uniform(-0.4, 0.1) * L / 4
+                    c, sn = math.cos(yaw), math.sin(yaw)
+                    cab_centre = (centre[0] + cab_shift * c, centre[1] + cab_shift * sn)
+                    boxes.append(Box(cab_centre, 0.35 + h_body, yaw, (L * rng.uniform(0.45, 0.6), Wd - 0.2,
+                                     rng.uniform(0.45, 0.6)), Materials.CAR_CABIN, Materials.CAR_BODY,
+                                     tuple(0.5 + 0.5 * colour), u_offset=rng.uniform(0, 4.5)))
+            s += L + rng.uniform(0.8, 5.0)
+        # --- poles (street lights) with occasional traffic signs, on the sidewalk ---
+        d_pole = kerb + side * 0.5
+        s = s_lo + rng.uniform(0, 10)
+        while s < s_hi:
+            centre, yaw = _place(path, s, d_pole)
+            h = rng.uniform(4.0, 7.0)
+            boxes.append(Box(centre, 0.0, yaw, (0.18, 0.18, h), Materials.METAL, Materials.METAL, (0.8, 0.82, 0.85)))
+            if rng.random() < 0.5:
+                # a plate facing oncoming traffic (its -x face looks back along the road)
+                colour = _SIGN_COLOURS[rng.integers(len(_SIGN_COLOURS))]
+                boxes.append(Box(centre, rng.uniform(2.0, 2.6), yaw, (0.04, 0.6, 0.6), Materials.SIGN,
+                                 Materials.METAL, colour))
+            s += rng.uniform(12, 30)
+        # --- crates and bins on the sidewalk ---
+        s = s_lo + rng.uniform(0, 10)
+        while s < s_hi:
+            size = rng.uniform(0.5, 1.2)
+            d_box = kerb + side * rng.uniform(0.9, road.sidewalk - 0.4)
+            centre, yaw = _place(path, s, d_box, rng.uniform(-0.5, 0.5))
+            if _clear(path, centre, yaw, size, size, side, abs(kerb)):
+                colour = _CRATE_COLOURS[rng.integers(len(_CRATE_COLOURS))]
+                boxes.append(Box(centre, 0.0, yaw, (size, size * rng.uniform(0.7, 1.2), size * rng.uniform(0.6, 1.3)),
+                                 Materials.CRATE, Materials.CRATE, colour, u_offset=rng.uniform(0, 2)))
+            s += rng.uniform(6, 25)
+    return boxes
+
+
+def make_scene(rng: np.random.Generator, plan: DrivePlan, road: RoadStyle | None = None) -> Scene:
+    """A full street scene around ``plan``: textures, layout, sun and sky colours drawn from ``rng``."""
+    road = RoadStyle() if road is None else road
+    textures = make_texture_bank(rng)
+    boxes = make_layout(rng, plan, road)
+    az, el = rng.uniform(0, 2 * np.pi), np.deg2rad(rng.uniform(30, 65))
+    sun = (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el))
+    return Scene(textures=textures, boxes=boxes, path=plan.path, road=road, sun=sun,
+                 tex_offset=tuple(rng.uniform(0, 1000, 2)))
