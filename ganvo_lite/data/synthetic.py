@@ -217,24 +217,33 @@ def render_drive(out_root: str | os.PathLike, spec: DriveSpec, seed: int = DEFAU
     times = t0 + np.arange(n) / FRAME_RATE
     date_dash = spec.date.replace("_", "-")
     valid_share = []
-    for i, frame in enumerate(frames):
-        out = render_view(scene, K, plan.T_w_cam[i], H, W)
-        write_png(drive_dir / "image_02" / "data" / f"{frame}.png", out["rgb"])
-        depth = out["depth"]
-        gt = np.where(depth <= MAX_DEPTH, depth, 0.0)
-        valid_share.append(float((gt > 0).mean()))
-        kitti.write_depth_png(drive_dir / "proj_depth" / "groundtruth" / "image_02" / f"{frame}.png", gt)
-        kitti.write_velodyne(drive_dir / "velodyne_points" / "data" / f"{frame}.bin",
-                             lidar_scan(depth, out["luma"], K, T_velo_to_cam2))
-    kitti.write_timestamps(drive_dir / "image_02" / "timestamps.txt", times, date=date_dash)
-    kitti.write_timestamps(drive_dir / "velodyne_points" / "timestamps.txt", times - 0.0004, date=date_dash)
+    # Files are written by two threads while the next frame renders: the writers fsync every file
+    # (atomic_write), which would otherwise leave the CPU idle; encoding PNGs also releases the GIL.
+    with cf.ThreadPoolExecutor(max_workers=2) as writer:
+        jobs = []
+        for i, frame in enumerate(frames):
+            out = render_view(scene, K, plan.T_w_cam[i], H, W)
+            depth = out["depth"]
+            gt = np.where(depth <= MAX_DEPTH, depth, np.float32(0.0))
+            valid_share.append(float((gt > 0).mean()))
+            scan = lidar_scan(depth, out["luma"], K, T_velo_to_cam2)
+            jobs += [
+                writer.submit(write_png, drive_dir / "image_02" / "data" / f"{frame}.png", out["rgb"]),
+                writer.submit(kitti.write_depth_png,
+                              drive_dir / "proj_depth" / "groundtruth" / "image_02" / f"{frame}.png", gt),
+                writer.submit(kitti.write_velodyne, drive_dir / "velodyne_points" / "data" / f"{frame}.bin", scan),
+            ]
+        kitti.write_timestamps(drive_dir / "image_02" / "timestamps.txt", times, date=date_dash)
+        kitti.write_timestamps(drive_dir / "velodyne_points" / "timestamps.txt", times - 0.0004, date=date_dash)
 
-    lat0, lon0 = DATE_CALIB[spec.date]["latlon"]
-    T_w_imu0 = plan.T_w_cam[0] @ T_imu_to_cam2
-    yaw0 = math.atan2(T_w_imu0[1, 0], T_w_imu0[0, 0])
-    oxts = kitti.poses_to_oxts(plan.T_w_cam, T_imu_to_cam2, lat0 + 1e-4 * spec.drive, lon0, _ALT0,
-                               times=times - t0, yaw0=yaw0)
-    kitti.write_oxts(drive_dir / "oxts", oxts, times, frames=frames, date=date_dash)
+        lat0, lon0 = DATE_CALIB[spec.date]["latlon"]
+        T_w_imu0 = plan.T_w_cam[0] @ T_imu_to_cam2
+        yaw0 = math.atan2(T_w_imu0[1, 0], T_w_imu0[0, 0])
+        oxts = kitti.poses_to_oxts(plan.T_w_cam, T_imu_to_cam2, lat0 + 1e-4 * spec.drive, lon0, _ALT0,
+                                   times=times - t0, yaw0=yaw0)
+        jobs.append(writer.submit(kitti.write_oxts, drive_dir / "oxts", oxts, times, frames=frames, date=date_dash))
+        for job in jobs:
+            job.result()  # re-raise any write error
 
     yaw = _yaw_change(plan.T_w_cam)
     steps = np.linalg.norm(np.diff(plan.T_w_cam[:, :3, 3], axis=0), axis=1)
