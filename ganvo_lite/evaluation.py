@@ -197,13 +197,14 @@ def depth_eval_mask(gt, cap: float = DEPTH_CAP, crop: str | None = "garg", min_d
 
 def resize_depth(pred, shape: tuple[int, int]) -> np.ndarray:
     """Bilinear resize of an ``(h, w)`` depth map to ``shape = (H, W)`` (like the public code's cv2.resize)."""
-    pred = _np(pred, "pred", np.float32)
+    pred = _np(pred, "pred")
     if pred.ndim != 2:
         raise ValueError(f"pred must be an (h, w) depth map, got shape {pred.shape}")
     H, W = int(shape[0]), int(shape[1])
     if pred.shape == (H, W):
-        return pred.astype(np.float64)
-    return cv2.resize(pred, (W, H), interpolation=cv2.INTER_LINEAR).astype(np.float64)
+        return pred
+    # cv2 interpolates float32 (like the public code, which resizes float32 network outputs)
+    return cv2.resize(pred.astype(np.float32), (W, H), interpolation=cv2.INTER_LINEAR).astype(np.float64)
 
 
 def evaluate_depth(gt_depths, pred_depths, cap: float = DEPTH_CAP, median_scaling: bool = True,

@@ -123,3 +123,21 @@ def test_evaluate_cli_bad_checkpoint(tiny_root, tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="bad.pt"):
         main(["evaluate", "--checkpoint", str(bad), "--data", str(tiny_root), "--task", "depth"])
+
+
+def test_pose_vectors_from_cached_frames_match_the_window_dataset(tiny_root, checkpoint):
+    # the command reads every frame once and stacks windows itself; the result must equal running the
+    # net on the dataset's own 3-frame windows (batch size 5 does not divide the 12 windows: ragged end)
+    from ganvo_lite.commands.evaluate import predict_pose_vectors
+    from ganvo_lite.data.dataset import SnippetDataset
+    from ganvo_lite.training import load_models
+
+    models, cfg = load_models(checkpoint)
+    size = (cfg.data.height, cfg.data.width)
+    frames = SnippetDataset.from_kitti_odometry(tiny_root / "odometry", ["09"], snippet_length=1, size=size)
+    windows = SnippetDataset.from_kitti_odometry(tiny_root / "odometry", ["09"], snippet_length=3, size=size)
+    ours = predict_pose_vectors(models["pose"], frames, 3, torch.device("cpu"), batch_size=5)
+    with torch.no_grad():
+        ref = models["pose"](torch.stack([windows[i]["imgs"] for i in range(len(windows))])).double().numpy()
+    assert ours.shape == (ODO_FRAMES - 2, 2, 6)
+    np.testing.assert_allclose(ours, ref, atol=1e-5)

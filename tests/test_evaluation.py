@@ -425,3 +425,10 @@ def test_pose_bad_inputs_are_clear_errors():
         ev.snippet_poses_from_vectors(np.full((4, 6), np.nan))
     with pytest.raises(ValueError, match=r"pose_vecs must be \(N-1, 6\)"):
         ev.snippet_poses_from_vectors(np.zeros((4, 5)))
+
+
+def test_evaluate_depth_keeps_float64_when_no_resize_is_needed():
+    # |1 - .37|/1 = |2 - .74|/2 = |4 - 1.48|/4 = 0.63 exactly up to float64 rounding
+    gt = np.array([[1.0, 2.0, 4.0]])
+    r = ev.evaluate_depth([gt], [0.37 * gt], crop=None, median_scaling=False)
+    assert r["abs_rel"] == pytest.approx(0.63, abs=1e-14)

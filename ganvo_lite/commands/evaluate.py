@@ -93,12 +93,28 @@ def predict_depth(depth_net, dataset, device, batch_size: int) -> list[np.ndarra
 
 
 @torch.no_grad()
-def predict_pose_vectors(pose_net, dataset, device, batch_size: int) -> np.ndarray:
-    """``(S, L-1, 6)`` T_tgt_to_src vectors of every snippet of ``dataset`` (in order)."""
+def predict_pose_vectors(pose_net, frames, window: int, device, batch_size: int) -> np.ndarray:
+    """``(M-L+1, L-1, 6)`` T_tgt_to_src vectors of every ``window``-frame snippet of a sequence.
+
+    ``frames``: a one-frame-per-item :class:`SnippetDataset` of the whole sequence (``snippet_length=1``),
+    so every image is read and resized once; the snippets are stacked from a small cache of frames
+    (a sequence of thousands of frames never sits in memory at once).
+    """
+    M, L = len(frames), int(window)
+    cache: dict[int, torch.Tensor] = {}
+
+    def frame(i: int) -> torch.Tensor:
+        if i not in cache:
+            cache[i] = frames[i]["imgs"][0]
+        return cache[i]
+
     vecs = []
-    for i in range(0, len(dataset), batch_size):
-        snip = torch.stack([dataset[j]["imgs"] for j in range(i, min(i + batch_size, len(dataset)))])
+    for k0 in range(0, M - L + 1, batch_size):
+        ks = range(k0, min(k0 + batch_size, M - L + 1))
+        snip = torch.stack([torch.stack([frame(k + j) for j in range(L)]) for k in ks])  # (b, L, 3, H, W)
         vecs.append(pose_net(snip.to(device)).double().cpu())
+        for i in [i for i in cache if i < ks[-1] + 1]:  # the next batch starts after ks[-1]
+            del cache[i]
     return torch.cat(vecs).numpy()
 
 
@@ -179,10 +195,10 @@ def evaluate_pose_task(models, cfg, args, root: Path, out: Path, device) -> dict
         seq = OdometrySequence(odo_root, name)
         gt = seq.poses(camera=2)
         M = len(gt)
-        ds = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=L, size=size, load_poses=False)
-        if len(ds) != M - L + 1:
-            raise RuntimeError(f"sequence {seq.name}: expected {M - L + 1} windows of {L} frames, got {len(ds)}")
-        vecs = predict_pose_vectors(models["pose"], ds, device, args.batch_size)
+        frames = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=1, size=size, load_poses=False)
+        if len(frames) != M:
+            raise RuntimeError(f"sequence {seq.name}: {M} poses but {len(frames)} frames")
+        vecs = predict_pose_vectors(models["pose"], frames, L, device, args.batch_size)
         net_snippets = ev.snippet_poses_from_vectors(vecs)             # (M-L+1, L, 4, 4)
         ate = ev.sequence_ate(gt, ev.snippets_for_ate(net_snippets, N))
         S = M - N + 1
