@@ -26,7 +26,6 @@ import contextlib
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 import shutil
 import tempfile
@@ -266,32 +265,102 @@ def render_drive(out_root: str | os.PathLike, spec: DriveSpec, seed: int = DEFAU
 
 
 def _render_task(args):
-    """Worker entry point (a top-level function so that spawned processes can import it)."""
+    """Render one drive (``(out_root, spec as dict, seed)``) and time it."""
     out_root, spec_dict, seed = args
-    with contextlib.suppress(Exception):
-        import cv2
-
-        cv2.setNumThreads(1)  # the pool provides the parallelism
     start = time.perf_counter()
     result = render_drive(out_root, DriveSpec(**spec_dict), seed)
     result["seconds"] = time.perf_counter() - start
     return result
 
 
-@contextlib.contextmanager
-def _single_threaded_env():
-    """Spawned workers inherit the environment: one BLAS/OpenMP thread each (restored afterwards)."""
-    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: "1" for k in keys})
+_RESULT = "GANVO_MINI_RESULT "
+_WORKER_CODE = "from ganvo_lite.data.synthetic import _worker_loop; _worker_loop()"
+
+
+def _worker_loop() -> None:
+    """A render worker process: reads one JSON task per line on stdin, answers one result line.
+
+    Workers are plain ``python -c`` subprocesses rather than multiprocessing children: they never
+    re-import the caller's script (spawn does, which breaks scripts without a ``__main__`` guard) and
+    never inherit a forked copy of a process that runs torch threads.
+    """
+    import sys
+    import traceback
+
+    import cv2
+
+    cv2.setNumThreads(1)  # the worker processes provide the parallelism
+    results = os.fdopen(os.dup(sys.stdout.fileno()), "w")
+    sys.stdout = sys.stderr  # anything else printed must not mix with the result lines
+    for line in sys.stdin:
+        task = json.loads(line)
+        try:
+            reply = {"ok": True, "result": _render_task((task["root"], task["spec"], task["seed"]))}
+        except Exception:  # reported to the parent, which raises
+            reply = {"ok": False, "error": traceback.format_exc()}
+        results.write(_RESULT + json.dumps(reply) + "\n")
+        results.flush()
+
+
+def _render_in_workers(root: Path, tasks, seed: int, workers: int, verbose: bool) -> dict:
+    """Render ``tasks`` (DriveSpecs, longest first) in ``workers`` subprocesses -> {name: result}."""
+    import selectors
+    import subprocess
+    import sys
+
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    package_parent = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = package_parent + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    queue = list(tasks)
+    results = {}
+    procs = []
+    sel = selectors.DefaultSelector()
+
+    def send(proc) -> bool:
+        if not queue:
+            proc.stdin.close()
+            return False
+        spec = queue.pop(0)
+        proc.stdin.write(json.dumps({"root": str(root), "spec": asdict(spec), "seed": int(seed)}) + "\n")
+        proc.stdin.flush()
+        return True
+
     try:
-        yield
+        for _ in range(min(workers, len(queue))):
+            proc = subprocess.Popen([sys.executable, "-c", _WORKER_CODE], stdin=subprocess.PIPE,
+                                    stdout=subprocess.PIPE, env=env, text=True)
+            procs.append(proc)
+            send(proc)
+            sel.register(proc.stdout, selectors.EVENT_READ, proc)
+        busy = len(procs)
+        while busy:
+            for key, _ in sel.select():
+                proc = key.data
+                line = key.fileobj.readline()
+                if not line:
+                    raise RuntimeError(f"render worker {proc.pid} exited unexpectedly (code {proc.wait()})")
+                if not line.startswith(_RESULT):
+                    continue
+                reply = json.loads(line[len(_RESULT):])
+                if not reply["ok"]:
+                    raise RuntimeError("rendering a drive failed in a worker process:\n" + reply["error"])
+                res = reply["result"]
+                results[res["name"]] = res
+                if verbose:
+                    print(f"  {res['name']}: {res['stats']['frames']} frames in {res['seconds']:.1f} s", flush=True)
+                if not send(proc):
+                    sel.unregister(key.fileobj)
+                    busy -= 1
+        for proc in procs:
+            proc.wait()
     finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+        sel.close()
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()  # only after an error: our own workers
+                proc.wait()
+            proc.stdout.close()
+    return results
 
 
 def _split_lines(spec: DriveSpec, n_frames: int) -> list[str]:
@@ -313,7 +382,8 @@ def render_mini(root: str | os.PathLike, seed: int = DEFAULT_SEED, workers: int 
                 drives=DRIVES, verbose: bool = False) -> dict:
     """Render the whole miniature dataset into ``root`` (created; should be empty) -> the manifest dict.
 
-    ``workers``: processes (default ``$GANVO_MINI_WORKERS`` or min(2, cpus)); 1 renders in-process.
+    ``workers``: render processes, one drive per task (default ``$GANVO_MINI_WORKERS`` or min(2, cpus));
+    1 renders in this process.
     Deterministic: the bytes depend only on ``seed`` and :data:`GENERATOR_VERSION`, not on ``workers``.
     """
     root = Path(root)
@@ -328,15 +398,10 @@ def render_mini(root: str | os.PathLike, seed: int = DEFAULT_SEED, workers: int 
     if workers <= 1:
         for spec in tasks:
             results[spec.name] = _render_task((str(root), asdict(spec), seed))
+            if verbose:
+                print(f"  {spec.name}: {spec.n_frames} frames in {results[spec.name]['seconds']:.1f} s", flush=True)
     else:
-        with _single_threaded_env(), cf.ProcessPoolExecutor(
-                max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(_render_task, (str(root), asdict(spec), seed)): spec for spec in tasks}
-            for fut in cf.as_completed(futures):
-                res = fut.result()
-                results[res["name"]] = res
-                if verbose:
-                    print(f"  {res['name']}: {res['stats']['frames']} frames in {res['seconds']:.1f} s", flush=True)
+        results = _render_in_workers(root, tasks, seed, workers, verbose)
 
     # --- odometry layout for the test drives ---
     odo = root / "odometry"

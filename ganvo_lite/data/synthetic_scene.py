@@ -570,7 +570,7 @@ def _cast_faces(scene, visible, corners_c, R, c, K, xn, yn, zbuf, fid, abuf, bbu
     h = np.maximum(rect[:, 1] - rect[:, 0], 0)
     w = np.maximum(rect[:, 3] - rect[:, 2], 0)
     keep = h * w > 0
-    visible, rect, w, count, corners_c = visible[keep], rect[keep], w[keep], (h * w)[keep], corners_c[keep]
+    visible, rect, h, w, count, corners_c = visible[keep], rect[keep], h[keep], w[keep], (h * w)[keep], corners_c[keep]
     if not len(visible):
         return
     near_z = np.maximum(corners_c[..., 2].min(axis=1), _NEAR)  # no point of the face is nearer
@@ -583,38 +583,46 @@ def _cast_faces(scene, visible, corners_c, R, c, K, xn, yn, zbuf, fid, abuf, bbu
     zflat, fflat, aflat, bflat = zbuf.ravel(), fid.ravel(), abuf.ravel(), bbuf.ravel()
     order = np.argsort(near_z, kind="stable")
     for sel in np.array_split(order, min(batches, len(order))):
-        face = np.repeat(sel, count[sel])  # candidate -> index into visible
-        start = np.cumsum(count[sel]) - count[sel]
-        q = np.arange(len(face)) - np.repeat(start, count[sel])
-        wf = w[face]
-        pix = (rect[face, 0] + q // wf) * W + rect[face, 2] + q % wf
+        cnt, hs, ws = count[sel], h[sel], w[sel]
+        face = np.repeat(sel, cnt)  # candidate -> index into visible
+        # row and column of every candidate: rows step every `w` candidates, columns wrap around
+        rows_of = np.repeat(np.repeat(rect[sel, 0], hs) + _ranges(hs), np.repeat(ws, hs))
+        cols_of = np.repeat(rect[sel, 2], cnt) + _ranges(np.repeat(ws, hs))
+        pix = rows_of * W + cols_of
         front = zflat[pix] > near_z[face]  # otherwise already hidden
-        face, pix = face[front], pix[front]
+        face, pix, rows_of, cols_of = face[front], pix[front], rows_of[front], cols_of[front]
         if not len(face):
             continue
-        xs, ys = xn[pix % W], yn[pix // W]
-        nf, e1f, e2f = n[face], e1[face], e2[face]
-        den = nf[:, 0] * xs + nf[:, 1] * ys + nf[:, 2]
+        xs, ys = xn[cols_of], yn[rows_of]
+        den = n[face, 0] * xs + n[face, 1] * ys + n[face, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
             t = n_o[face] / den
-        a = t * (e1f[:, 0] * xs + e1f[:, 1] * ys + e1f[:, 2]) - e1_o[face]
-        b = t * (e2f[:, 0] * xs + e2f[:, 1] * ys + e2f[:, 2]) - e2_o[face]
+        a = t * (e1[face, 0] * xs + e1[face, 1] * ys + e1[face, 2]) - e1_o[face]
+        b = t * (e2[face, 0] * xs + e2[face, 1] * ys + e2[face, 2]) - e2_o[face]
         k = visible[face]
         hit = (den < -1e-12) & (t > _NEAR) & (t < zflat[pix]) & (a >= 0) & (a <= scene.face_w[k]) \
             & (b >= 0) & (b <= scene.face_h[k])
         if not hit.any():
             continue
         pix, t, a, b, k = pix[hit], t[hit], a[hit], b[hit], k[hit]
-        srt = np.lexsort((k, t, pix))  # by pixel, then depth, then face index
-        ps = pix[srt]
-        first = srt[np.r_[True, ps[1:] != ps[:-1]]]
-        p = pix[first]
-        better = (t[first] < zflat[p]) | ((t[first] == zflat[p]) & (k[first] < fflat[p]))
-        first, p = first[better], p[better]
-        zflat[p] = t[first]
-        fflat[p] = k[first]
-        aflat[p] = a[first]
-        bflat[p] = b[first]
+        # z-buffer update: the nearest depth per pixel, exact ties to the lowest face index
+        np.minimum.at(zflat, pix, t)
+        win = t == zflat[pix]
+        pix, a, b, k = pix[win], a[win], b[win], k[win]
+        kbest = np.full(zflat.shape, np.iinfo(np.int64).max)
+        np.minimum.at(kbest, pix, k)
+        win = k == kbest[pix]
+        pix = pix[win]
+        fflat[pix] = k[win]
+        aflat[pix] = a[win]
+        bflat[pix] = b[win]
+
+
+def _ranges(lengths: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(l)`` for every ``l`` in ``lengths`` (vectorised)."""
+    total = int(lengths.sum())
+    starts = np.cumsum(lengths) - lengths
+    return np.arange(total) - np.repeat(starts, lengths)
 
 
 def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int) -> dict:
