@@ -513,6 +513,19 @@ def bilinear_sample(img: torch.Tensor, pix: torch.Tensor) -> tuple[torch.Tensor,
 # ----------------------------------------------------------------------------------------------
 # the inverse warp
 # ----------------------------------------------------------------------------------------------
+def _valid_mask(xy: torch.Tensor, z: torch.Tensor, H: int, W: int) -> torch.Tensor:
+    """``(B, 2, N)`` grid_sample coordinates and ``(B, 1, N)`` depths -> ``(B, 1, N)`` bool: inside and in front.
+
+    ``|x_n| <= lim_x`` and ``|y_n| <= lim_y`` are tested as one comparison of ``max(|x_n|/lim_x, |y_n|/lim_y)``
+    (comparisons and bool ops are the slow elementwise kernels on the CPU). A separate function, so its
+    temporaries are freed before the sampling allocates its output.
+    """
+    lim_x, lim_y = _inside_limits(H, W)
+    a = xy.abs()
+    inside = torch.maximum(a[:, 0:1].mul_(1.0 / lim_x), a[:, 1:2].mul_(1.0 / lim_y)) <= 1.0
+    return inside & (z >= MIN_DEPTH)
+
+
 def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: torch.Tensor,
                  K: torch.Tensor, K_inv: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Synthesise the target view from a source image, the target depth and the relative pose.
@@ -566,17 +579,21 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
     M = NK @ T[:, :3, :3] @ K_inv                                # (B, 3, 3)
     m = NK @ T[:, :3, 3:]                                        # (B, 3, 1)
     grid_h = _pixel_grid_flat(H, W, dtype, device).expand(B, 3, H * W)  # (B, 3, HW) [u; v; 1], no copy
+    # Without autograd the temporaries are updated in place: fewer fresh multi-MB buffers, which on the
+    # CPU avoids most of the page faults that otherwise cost as much as the arithmetic.
+    in_place = not (torch.is_grad_enabled() and (tgt_depth.requires_grad or M.requires_grad or m.requires_grad))
+    depth_flat = tgt_depth.reshape(B, 1, H * W)
     # points in the source camera, already scaled for grid_sample: depth * (M @ p) + m
-    cam = torch.addcmul(m, torch.bmm(M, grid_h), tgt_depth.reshape(B, 1, H * W))  # (B, 3, HW)
+    cam = torch.bmm(M, grid_h)                                   # (B, 3, HW)
+    cam = cam.mul_(depth_flat).add_(m) if in_place else torch.addcmul(m, cam, depth_flat)
     z = cam[:, 2:3]                                              # source-camera depth (N and K keep z)
-    xy = cam[:, :2] / z.clamp(min=MIN_DEPTH)                     # (B, 2, HW) grid_sample coordinates
-    lim_x, lim_y = _inside_limits(H, W)
-    a = xy.detach().abs()
-    # |x_n| <= lim_x and |y_n| <= lim_y as one comparison (bool ops are the slow ones on CPU)
-    inside = torch.maximum(a[:, 0:1] * (1.0 / lim_x), a[:, 1:2] * (1.0 / lim_y)) <= 1.0
-    valid = inside & (z.detach() >= MIN_DEPTH)                   # (B, 1, HW)
+    z_safe = z.clamp(min=MIN_DEPTH)
+    xy = cam[:, :2].div_(z_safe) if in_place else cam[:, :2] / z_safe   # (B, 2, HW) grid_sample coords
+    valid = _valid_mask(xy.detach(), z.detach(), H, W)           # (B, 1, HW) bool
+    # far-away positions (points behind the camera) are clamped: still fully outside, never huge
+    xy = xy.clamp_(-2.0, 2.0) if in_place else xy.clamp(-2.0, 2.0)
     # grid_sample reads the (B, H, W, 2) grid through its strides: the permuted view needs no copy
-    grid = xy.clamp(-2.0, 2.0).reshape(B, 2, H, W).permute(0, 2, 3, 1)
+    grid = xy.reshape(B, 2, H, W).permute(0, 2, 3, 1)
     warped = F.grid_sample(src_img, grid.to(src_img.dtype), mode="bilinear", padding_mode="zeros",
                            align_corners=False)
     return warped, valid.reshape(B, 1, H, W).to(src_img.dtype)

@@ -490,6 +490,21 @@ def test_large_motion_with_points_behind_camera_matches_numpy_reference():
     assert v_ref.mean() < 0.5
 
 
+def test_autograd_path_gives_the_same_result():
+    # inverse_warp updates its temporaries in place when no gradient is needed: both paths must agree
+    src, depth, vec, K = random_problem(B=2, H=9, W=11, scale=0.1)
+    T = g.pose_vec_to_mat(vec)
+    with torch.no_grad():
+        w0, v0 = g.inverse_warp(src, depth, T, K)
+    for needs_grad in ("depth", "pose"):
+        d = depth.clone().requires_grad_(needs_grad == "depth")
+        Tg = T.clone().requires_grad_(needs_grad == "pose")
+        w1, v1 = g.inverse_warp(src, d, Tg, K)
+        assert w1.requires_grad
+        torch.testing.assert_close(w1.detach(), w0, rtol=0, atol=1e-12)
+        torch.testing.assert_close(v1, v0)
+
+
 def test_inverse_warp_equals_its_composed_steps():
     src, depth, vec, K = random_problem(B=2, H=7, W=9, scale=0.3)
     T = g.pose_vec_to_mat(vec)
