@@ -38,7 +38,7 @@ import numpy as np
 
 from .. import paths
 from ..fileio import atomic_write, write_png
-from . import kitti, odometry
+from . import kitti, odometry, splits
 from .synthetic_scene import make_scene, plan_drive, render_view
 
 __all__ = [
@@ -363,9 +363,9 @@ def _render_in_workers(root: Path, tasks, seed: int, workers: int, verbose: bool
     return results
 
 
-def _split_lines(spec: DriveSpec, n_frames: int) -> list[str]:
-    """Eigen-style lines ``<date>/<folder> <10-digit frame> l`` for every frame with two neighbours."""
-    return [f"{spec.name} {i:010d} l" for i in range(1, n_frames - 1)]
+def _split_entries(spec: DriveSpec) -> list:
+    """Split entries (Eigen lines ``<date>/<folder> <10-digit frame> l``) for every frame with two neighbours."""
+    return [splits.SplitEntry(spec.name, f"{i:010d}", "l") for i in range(1, spec.n_frames - 1)]
 
 
 _SPLITS_README = """Split files of the ganvo_lite miniature dataset (Eigen-style lines: <date>/<drive folder> <frame> l).
@@ -434,12 +434,10 @@ def render_mini(root: str | os.PathLike, seed: int = DEFAULT_SEED, workers: int 
 
     # --- splits ---
     by_split = {s: [d for d in drives if d.split == s] for s in ("train", "val", "test")}
-    splits = root / "splits"
+    split_dir = root / "splits"
     for split, specs in by_split.items():
-        lines = [line for d in specs for line in _split_lines(d, d.n_frames)]
-        with atomic_write(splits / f"eigen_{split}_files.txt", "w") as f:
-            f.write("\n".join(lines) + ("\n" if lines else ""))
-    with atomic_write(splits / "README.txt", "w") as f:
+        splits.write_split(split_dir / f"eigen_{split}_files.txt", [e for d in specs for e in _split_entries(d)])
+    with atomic_write(split_dir / "README.txt", "w") as f:
         f.write(_SPLITS_README.format(n_train=len(by_split["train"]),
                                       val=", ".join(d.name for d in by_split["val"]) or "none",
                                       test=", ".join(d.name for d in by_split["test"]),
