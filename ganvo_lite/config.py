@@ -1,0 +1,152 @@
+"""Every knob of a training run in one place: ``Config(model, loss, train, data)``, all dataclasses.
+
+``Config.preset("mini")`` is the CPU configuration the tests, the demo and the notebooks train
+(64x208 snippets cut from the miniature dataset's 128x416 frames); ``Config.preset("kitti")`` is the
+paper's set-up (128x416, batch 8, Adam 0.9/0.999). Every default below carries a comment saying why.
+
+``to_dict()`` gives plain python values (dicts, lists, numbers, strings) — what a checkpoint stores so
+that ``torch.load(weights_only=True)`` can read it back — and ``Config.from_dict`` rebuilds the config.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from .models.config import ModelConfig
+
+__all__ = ["LossConfig", "TrainConfig", "DataConfig", "Config", "PRESETS"]
+
+PRESETS = ("mini", "kitti")
+
+
+@dataclass
+class LossConfig:
+    """Terms of L_final = L_g + beta * L_d (paper eq. 5) and the optional extras (all off by default)."""
+
+    gan: bool = True                 # train D and add the adversarial term (False = plain SfMLearner-style L_g)
+    beta: float | str = "auto"       # weight of L_d; "auto" = running E[L_g]/E[L_d], the paper's rule (IV-E)
+    beta_momentum: float = 0.99      # EMA momentum of the auto-beta means (~last 100 steps)
+    beta_scale: float = 1.0          # multiplies the auto beta (1 = the paper's ratio; ablations may lower it)
+    gan_start_step: int = 0          # steps of pure L_g before D and L_d switch on (0 = from the start, the paper)
+    ssim_weight: float = 0.0         # share of (1-SSIM)/2 in the photometric error (0 = paper's L1; monodepth2 0.85)
+    smoothness_weight: float = 0.0   # edge-aware disparity smoothness weight (0 = off; monodepth2 uses 1e-3)
+    min_reprojection: bool = False   # per-pixel min over sources instead of the sum (monodepth2 occlusion trick)
+    automask: bool = False           # drop pixels better explained by the unwarped source (static scenes)
+    multiscale: bool = True          # L_g at every depth-net output scale, upsampled to full res (monodepth2)
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation, logging, checkpointing, device and the collapse guard."""
+
+    seed: int = 0                    # seeds python/numpy/torch, model init and the data order
+    batch_size: int = 8              # paper: mini-batch size 8 (per process under torchrun)
+    lr: float = 2e-4                 # E/G/pose Adam lr; the paper's printed "0.1" is a typo (1e-4..2e-4 elsewhere)
+    lr_disc: float = 2e-4            # D's Adam lr (DCGAN's 2e-4)
+    adam_beta1: float = 0.9          # paper: beta1 = 0.9
+    adam_beta2: float = 0.999        # paper: beta2 = 0.999
+    weight_decay: float = 0.0        # none in the paper
+    grad_clip: float = 0.0           # max global grad norm per optimiser (0 = no clipping)
+    max_steps: int = 200_000         # optimiser steps (each = one D update + one E/G/pose update)
+    max_minutes: float = 0.0         # stop after this much wall time (0 = no limit); checkpoints on exit
+    log_every: int = 50              # steps between CSV log rows (and the progress-bar postfix)
+    val_every: int = 2000            # steps between validations on the held-out sequences (0 = never)
+    ckpt_every: int = 1000           # steps between checkpoints (always one at the end as well)
+    device: str = "auto"             # "auto" (cuda if available, else cpu), "cpu", "cuda", "cuda:1", ...
+    amp: str = "none"                # mixed precision: "none", "bf16" (autocast) or "fp16" (autocast + GradScaler)
+    num_workers: int = 0             # DataLoader worker processes (0 = load in the training process; exact resume)
+    pin_memory: bool = False         # page-locked host batches for faster host->GPU copies
+    threads: int = 0                 # torch CPU threads (0 = leave torch's default)
+    collapse_spread: float = 0.3     # log-depth std below this = depth collapse (healthy runs: 0.44-1.2)
+    collapse_warmup: int = 300       # steps before the collapse check starts (spread is small at init)
+    collapse_patience: int = 3       # consecutive log rows below the threshold before acting
+    collapse_action: str = "stop"    # "stop" (raise DepthCollapseError) or "warn" (log and continue)
+
+
+@dataclass
+class DataConfig:
+    """Where snippets come from and how they are shaped."""
+
+    root: str = ""                    # dataset root with raw/, odometry/, splits/ ("" = the miniature dataset)
+    train_split: str = "splits/eigen_train_files.txt"  # raw-drive frame list used for training (under root)
+    depth_split: str = "splits/eigen_test_files.txt"   # held-out frames with GT depth for abs_rel
+    pose_sequences: list[str] = field(default_factory=lambda: ["09", "10"])  # held-out odometry sequences (ATE)
+    height: int = 128                 # network input height (paper: 128)
+    width: int = 416                  # network input width (paper: 416)
+    snippet_length: int = 3           # frames per training snippet (paper: 3, target = centre)
+    ate_length: int = 5               # frames per ATE snippet (SfMLearner protocol: 5)
+    augment: bool = True              # photometric/flip augmentation of training snippets
+    val_max_frames: int = 0           # cap on validation snippets per set (0 = all); keeps validation cheap
+
+
+@dataclass
+class Config:
+    """A full run: ``model`` (networks), ``loss``, ``train``, ``data``."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    preset_name: str = "custom"       # which preset this started from (checked when loading checkpoints)
+
+    @classmethod
+    def preset(cls, name: str) -> "Config":
+        """``"mini"``: CPU, 64x208, a few thousand steps; ``"kitti"``: the paper's 128x416, batch 8."""
+        if name not in PRESETS:
+            raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
+        cfg = cls(model=ModelConfig.preset(name), preset_name=name)
+        if name == "mini":
+            # 64x208 learns within minutes on 2 cores; 128x416 is 3.3x slower per step and, at the
+            # same wall time, much worse (design.md section 6).
+            cfg.data.height, cfg.data.width = 64, 208
+            cfg.train.batch_size = 4          # fits 2 CPU cores; the prototype learned at batch 4
+            cfg.train.max_steps = 3000        # ~4-5 min on 2 cores
+            cfg.train.log_every = 25
+            cfg.train.val_every = 500
+            cfg.train.ckpt_every = 500
+            cfg.train.collapse_warmup = 200
+            cfg.train.threads = 2             # the course machines have 2 cores
+            cfg.data.val_max_frames = 0
+        return cfg
+
+    # --- plain-python round trip (what checkpoints store) ---
+    def to_dict(self) -> dict[str, Any]:
+        return _plain(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Config":
+        return _build(cls, d)
+
+    def replace(self, **sections) -> "Config":
+        """Copy with some sections replaced, e.g. ``cfg.replace(loss=LossConfig(gan=False))``."""
+        return dataclasses.replace(self, **sections)
+
+
+def _plain(x: Any) -> Any:
+    """Tuples become lists (and stay lists in the dict) so the result is JSON and weights_only safe."""
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    return x
+
+
+def _build(klass, d: dict[str, Any]):
+    """Rebuild dataclass ``klass`` from ``d``; unknown keys are an error, missing keys take defaults."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{klass.__name__}: expected a dict, got {type(d).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(klass)}
+    unknown = sorted(set(d) - set(fields))
+    if unknown:
+        raise ValueError(f"{klass.__name__}: unknown field(s) {unknown}")
+    default = klass()
+    kwargs = {}
+    for name, value in d.items():
+        current = getattr(default, name)
+        if dataclasses.is_dataclass(current):
+            value = _build(type(current), value)
+        elif isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        kwargs[name] = value
+    return klass(**kwargs)

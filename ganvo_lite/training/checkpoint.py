@@ -1,0 +1,133 @@
+"""Checkpoints: atomic save, ``weights_only`` load, architecture checks, RNG-state capture.
+
+A checkpoint is a plain dict (only tensors, numbers, strings, lists and dicts, so
+``torch.load(weights_only=True)`` reads it without running any pickled code)::
+
+    {"format": "ganvo_lite.checkpoint/1",
+     "config": Config.to_dict(),             # model / loss / train / data sections as plain dicts
+     "step": int, "epoch": int, "batch_in_epoch": int, "wall_time": float,
+     "models": {"depth": state_dict, "disc": state_dict, "pose": state_dict},
+     "optimizers": {"gen": state_dict, "disc": state_dict},
+     "scalers": {"gen": state_dict, "disc": state_dict} or {},   # fp16 GradScalers
+     "beta": BetaEstimator.state_dict(),
+     "rng": {"python": [...], "numpy": [...], "torch": ByteTensor, "cuda": [ByteTensor, ...]},
+     "metrics": {...}}                       # the last validation, for humans
+"""
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..config import Config
+from ..errors import CheckpointError
+from ..fileio import atomic_write
+
+FORMAT = "ganvo_lite.checkpoint/1"
+
+__all__ = ["FORMAT", "save_checkpoint", "load_checkpoint", "load_models", "check_state_dict",
+           "rng_state", "set_rng_state"]
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
+    """Write ``state`` to ``path`` atomically (temporary file in the same folder + ``os.replace``).
+
+    A crash or SIGKILL during the write leaves the previous checkpoint intact.
+    """
+    path = Path(path)
+    with atomic_write(path, "wb") as f:
+        torch.save(state, f)
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Read a checkpoint with ``torch.load(weights_only=True)``; raises :class:`CheckpointError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(path, "checkpoint file not found")
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # corrupt, truncated, or containing non-tensor pickled objects
+        raise CheckpointError(path, f"cannot be read as a ganvo_lite checkpoint ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        found = state.get("format") if isinstance(state, dict) else type(state).__name__
+        raise CheckpointError(path, f"not a ganvo_lite checkpoint (format {found!r}, expected {FORMAT!r})")
+    return state
+
+
+def check_state_dict(path, name: str, stored: dict, module: torch.nn.Module) -> None:
+    """Raise :class:`CheckpointError` unless ``stored`` has exactly ``module``'s keys and shapes."""
+    expected = module.state_dict()
+    missing = sorted(set(expected) - set(stored))
+    extra = sorted(set(stored) - set(expected))
+    if missing or extra:
+        raise CheckpointError(path, f"{name} network has another architecture: "
+                                    f"missing keys {missing[:5]}{'...' if len(missing) > 5 else ''}, "
+                                    f"unexpected keys {extra[:5]}{'...' if len(extra) > 5 else ''}")
+    for key, tensor in expected.items():
+        if tuple(stored[key].shape) != tuple(tensor.shape):
+            raise CheckpointError(path, f"{name} network has another architecture: {key} is "
+                                        f"{tuple(stored[key].shape)} in the file, {tuple(tensor.shape)} in the model")
+
+
+def load_models(path: str | os.PathLike, device: str | torch.device = "cpu", expect: Config | str | None = None):
+    """Rebuild the networks stored in a checkpoint: ``(models dict(depth, disc, pose), Config)``.
+
+    The networks are built from the checkpoint's own config, then its weights are checked key by key
+    and shape by shape before loading. With ``expect`` (a :class:`Config` or a preset name) the stored
+    model config and preset must match it too; any mismatch raises :class:`CheckpointError` naming the
+    file and the first difference. Models come back in ``eval()`` mode on ``device``.
+    """
+    from ..models import build_models
+
+    state = load_checkpoint(path)
+    try:
+        cfg = Config.from_dict(state["config"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(path, f"stored config is unreadable ({exc})") from exc
+    if expect is not None:
+        want = Config.preset(expect) if isinstance(expect, str) else expect
+        if cfg.preset_name != want.preset_name:
+            raise CheckpointError(path, f"trained with preset {cfg.preset_name!r}, requested {want.preset_name!r}")
+        stored_model, want_model = cfg.to_dict()["model"], want.to_dict()["model"]
+        diff = sorted(k for k in set(stored_model) | set(want_model) if stored_model.get(k) != want_model.get(k))
+        if diff:
+            k = diff[0]
+            raise CheckpointError(path, f"model config differs from the requested one in {diff}: "
+                                        f"{k}={stored_model.get(k)!r} in the file, {want_model.get(k)!r} requested")
+    models = build_models(cfg.model)
+    for name, module in models.items():
+        if name not in state["models"]:
+            raise CheckpointError(path, f"no weights for the {name!r} network")
+        check_state_dict(path, name, state["models"][name], module)
+        module.load_state_dict(state["models"][name])
+        module.to(device).eval()
+    return models, cfg
+
+
+# --- RNG states as weights_only-safe values ---
+def rng_state() -> dict[str, Any]:
+    """Python, numpy, torch (CPU) and CUDA generator states as lists and uint8 tensors."""
+    version, internal, gauss = random.getstate()
+    name, keys, pos, has_gauss, cached = np.random.get_state()
+    return {
+        "python": [version, list(internal), gauss],
+        "numpy": [name, keys.tolist(), int(pos), int(has_gauss), float(cached)],
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+    }
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    """Inverse of :func:`rng_state`."""
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
+    name, keys, pos, has_gauss, cached = state["numpy"]
+    np.random.set_state((name, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached))
+    torch.set_rng_state(state["torch"])
+    if state.get("cuda") and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])

@@ -1,0 +1,83 @@
+"""Training and validation data of a run, built from ``cfg.data`` with :class:`SnippetDataset`.
+
+Expected layout under the root (the miniature dataset's, ``python -m ganvo_lite make-mini``)::
+
+    raw/<date>/<date>_drive_<NNNN>_sync/...   KITTI raw drives (training + depth validation)
+    odometry/sequences/<NN>/, odometry/poses/  KITTI odometry (held-out sequences for the ATE)
+    splits/eigen_{train,val,test}_files.txt   Eigen-style frame lists
+
+* training: snippets around the frames of ``cfg.data.train_split`` (test drives never appear there),
+  resized to ``(height, width)``, augmented;
+* validation, depth: the frames of ``cfg.data.depth_split`` with ground-truth depth at full size:
+  ``{"images": (M,3,h,w) tensor at the training size, "gt": list of (H0,W0) arrays}``;
+* validation, pose: the held-out odometry sequences ``cfg.data.pose_sequences`` as whole sequences:
+  ``[{"name", "images": (M,3,h,w), "poses": (M,4,4) camera-2-to-world}]``.
+
+Validation frames go through the same reader and resizing as training frames (single-frame snippets).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from ..config import Config
+
+__all__ = ["data_root", "build_train_set", "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
+
+
+def data_root(cfg: Config) -> Path:
+    """``cfg.data.root``, or the miniature dataset (rendered on first use) when it is empty."""
+    if cfg.data.root:
+        return Path(cfg.data.root)
+    from ..data.synthetic import ensure_mini
+
+    return Path(ensure_mini())
+
+
+def build_train_set(cfg: Config):
+    from ..data.dataset import SnippetDataset
+
+    root, d = data_root(cfg), cfg.data
+    return SnippetDataset.from_kitti_raw(root / "raw", root / d.train_split, snippet_length=d.snippet_length,
+                                         size=(d.height, d.width), augment=d.augment, seed=cfg.train.seed,
+                                         load_depth=False, load_poses=False)
+
+
+def _subsample(n: int, cap: int) -> list[int]:
+    """``cap`` evenly spread indices out of ``n`` (all of them when ``cap`` is 0 or >= n)."""
+    if cap <= 0 or cap >= n:
+        return list(range(n))
+    return [round(i * (n - 1) / (cap - 1)) if cap > 1 else 0 for i in range(cap)]
+
+
+def build_depth_val_set(cfg: Config) -> dict:
+    from ..data.dataset import SnippetDataset
+
+    root, d = data_root(cfg), cfg.data
+    ds = SnippetDataset.from_kitti_raw(root / "raw", root / d.depth_split, snippet_length=1,
+                                       size=(d.height, d.width), load_depth=True, load_poses=False)
+    items = [ds[i] for i in _subsample(len(ds), d.val_max_frames)]
+    return {"images": torch.stack([it["imgs"][0] for it in items]),
+            "gt": [it["depth"][0].numpy() for it in items],
+            "names": [it["name"] for it in items]}
+
+
+def build_pose_val_set(cfg: Config) -> list[dict]:
+    from ..data.dataset import SnippetDataset
+
+    root, d = data_root(cfg), cfg.data
+    out = []
+    for name in d.pose_sequences:
+        ds = SnippetDataset.from_kitti_odometry(root / "odometry", [name], snippet_length=1,
+                                                size=(d.height, d.width), load_poses=True)
+        items = [ds[i] for i in range(len(ds))]
+        out.append({"name": name,
+                    "images": torch.stack([it["imgs"][0] for it in items]),
+                    "poses": torch.stack([it["poses"][0] for it in items]).double().numpy()})
+    return out
+
+
+def build_val_sets(cfg: Config) -> dict:
+    """``{"depth": ..., "pose": ...}`` (see the module docstring)."""
+    return {"depth": build_depth_val_set(cfg), "pose": build_pose_val_set(cfg)}

@@ -1,0 +1,208 @@
+"""One GANVO training step: a D update, then an E/G/pose update (separate Adam optimisers).
+
+Data flow for a snippet ``<I_{t-1}, I_t, I_{t+1}>`` (target = centre frame)::
+
+    I_t ──E──G──► depth (one map per scale) ─┐
+    snippet ──pose net──► T_{t->s} ──────────┼─► inverse warp of each I_s ─► Î_s ──► L_g (eq. 1)
+                                             │                               └──► D(Î_s) vs D(I_t) ─► L_d (eq. 4)
+    D step:      minimise  BCE(D(I_t), 1) + BCE(D(Î_s.detach()), 0)       (only D's weights move)
+    E/G/pose:    minimise  L_g + beta * BCE(D(Î_s), 1)                     (eq. 5, non-saturating L_d)
+
+Both updates reuse one forward pass of the depth and pose networks.
+"""
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+
+from .. import losses
+from ..config import Config
+from ..errors import NonFiniteLossError
+
+__all__ = ["Optimisers", "make_optimisers", "forward_snippet", "train_step", "split_snippet"]
+
+
+@dataclass
+class Optimisers:
+    """The two Adam optimisers of the adversarial game, plus fp16 GradScalers when used."""
+
+    gen: torch.optim.Optimizer                 # E, G (depth net) and the pose regressor
+    disc: torch.optim.Optimizer | None         # D (None when the GAN term is off)
+    scalers: dict = field(default_factory=dict)  # {"gen": GradScaler, "disc": GradScaler} for amp="fp16"
+
+
+def make_optimisers(models: dict, cfg: Config) -> Optimisers:
+    t = cfg.train
+    gen_params = list(models["depth"].parameters()) + list(models["pose"].parameters())
+    gen = torch.optim.Adam(gen_params, lr=t.lr, betas=(t.adam_beta1, t.adam_beta2), weight_decay=t.weight_decay)
+    disc = None
+    if cfg.loss.gan:
+        disc = torch.optim.Adam(models["disc"].parameters(), lr=t.lr_disc, betas=(t.adam_beta1, t.adam_beta2),
+                                weight_decay=t.weight_decay)
+    scalers = {}
+    if t.amp == "fp16":
+        device_type = next(models["depth"].parameters()).device.type
+        scalers = {"gen": torch.amp.GradScaler(device_type), "disc": torch.amp.GradScaler(device_type)}
+    return Optimisers(gen=gen, disc=disc, scalers=scalers)
+
+
+def split_snippet(imgs: torch.Tensor):
+    """``(B,N,3,H,W)`` -> target ``(B,3,H,W)`` (centre frame) and the sources in temporal order."""
+    if imgs.ndim != 5 or imgs.shape[2] != 3:
+        raise ValueError(f"imgs must be (B,N,3,H,W), got shape {tuple(imgs.shape)}")
+    c = imgs.shape[1] // 2
+    return imgs[:, c], [imgs[:, i] for i in range(imgs.shape[1]) if i != c]
+
+
+def autocast_context(device: torch.device, amp: str):
+    """``torch.autocast`` for bf16/fp16, a no-op for ``amp="none"``."""
+    if amp == "none":
+        return contextlib.nullcontext()
+    dtype = {"bf16": torch.bfloat16, "fp16": torch.float16}[amp]
+    return torch.autocast(device_type=device.type, dtype=dtype)
+
+
+def forward_snippet(models: dict, batch: dict, cfg: Config, amp: str = "none") -> dict:
+    """Depth, pose, warps and L_g for one batch (no optimiser involved).
+
+    batch: ``imgs (B,N,3,H,W)``, ``K (B,3,3)``. Returns a dict with ``target (B,3,H,W)``, ``depths``
+    (list of ``(B,1,h,w)``), ``pose (B,N-1,6)``, ``warped``/``valid`` (full-res, scale 0, one per source),
+    ``l_g`` (scalar, averaged over scales when ``cfg.loss.multiscale``) and ``l_smooth``.
+    """
+    from ..geometry import inverse_warp, pose_vec_to_mat
+
+    imgs, K = batch["imgs"], batch["K"]
+    target, sources = split_snippet(imgs)
+    device = imgs.device
+    with autocast_context(device, amp):
+        depths = models["depth"](target)
+        pose = models["pose"](imgs)  # (B,N-1,6) T_tgt_to_src
+    if isinstance(depths, torch.Tensor):
+        depths = [depths]
+    # geometry and losses in float32: grid sampling and projections are precision-sensitive
+    depths = [d.float() for d in depths]
+    pose = pose.float()
+    if not cfg.loss.multiscale:
+        depths = depths[:1]
+    T = [pose_vec_to_mat(pose[:, i]) for i in range(pose.shape[1])]  # each (B,4,4)
+    H, W = target.shape[-2:]
+    lc = cfg.loss
+    l_g = target.new_zeros(())
+    warped0 = valid0 = None
+    for s, depth in enumerate(depths):
+        if depth.shape[-2:] != (H, W):  # monodepth2: upsample depth, reproject at full resolution
+            depth = F.interpolate(depth, size=(H, W), mode="bilinear", align_corners=False)
+        pairs = [inverse_warp(src, depth, T[i], K) for i, src in enumerate(sources)]
+        warped, valid = [p[0] for p in pairs], [p[1] for p in pairs]
+        l_g = l_g + losses.view_reconstruction_loss(
+            target, warped, valid, sources=sources, ssim_weight=lc.ssim_weight,
+            min_reprojection=lc.min_reprojection, automask=lc.automask)
+        if s == 0:
+            warped0, valid0 = warped, valid
+    l_g = l_g / len(depths)
+    l_smooth = target.new_zeros(())
+    if lc.smoothness_weight > 0:
+        for s, depth in enumerate(depths):  # weight 1/2^s: coarse scales cover more pixels per value
+            l_smooth = l_smooth + losses.smoothness_loss(depth, target) / 2 ** s
+    return {"target": target, "depths": depths, "pose": pose, "warped": warped0, "valid": valid0,
+            "l_g": l_g, "l_smooth": l_smooth}
+
+
+def reconstructed_targets(out: dict) -> torch.Tensor:
+    """D's "fake" images ``(B*(N-1),3,H,W)``: each warped source, with the target filled in where the
+    projection left the source image (otherwise D would win by spotting the black out-of-view borders
+    instead of judging the geometry)."""
+    target = out["target"]
+    fakes = [w * v + target * (1 - v) for w, v in zip(out["warped"], out["valid"])]
+    return torch.cat(fakes, 0)
+
+
+def _check_finite(step: int, values: dict, where: str, distributed: bool) -> None:
+    bad = {k: float(v.detach()) for k, v in values.items() if not torch.isfinite(v.detach()).all()}
+    flag = torch.tensor([1.0 if bad else 0.0])
+    if distributed:  # every rank must stop together, or the others hang in the next all-reduce
+        import torch.distributed as dist
+        if dist.get_backend() == "nccl":
+            flag = flag.cuda()
+        dist.all_reduce(flag)
+    if flag.item() > 0:
+        detail = ", ".join(f"{k}={v}" for k, v in bad.items()) or "on another rank"
+        raise NonFiniteLossError(f"non-finite loss at step {step} ({where}): {detail}; "
+                                 "stopped before the update, the last checkpoint is unchanged")
+
+
+def _backward_step(loss, params, opt, scaler, clip):
+    if scaler is not None:
+        scaler.scale(loss).backward()
+        if clip > 0:
+            scaler.unscale_(opt)
+            torch.nn.utils.clip_grad_norm_(params, clip)
+        scaler.step(opt)
+        scaler.update()
+    else:
+        loss.backward()
+        if clip > 0:
+            torch.nn.utils.clip_grad_norm_(params, clip)
+        opt.step()
+
+
+def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_est: losses.BetaEstimator,
+               step: int, distributed: bool = False) -> dict[str, float]:
+    """One optimisation step; returns the logged values as floats.
+
+    ``models`` may hold DDP-wrapped networks. Raises :class:`NonFiniteLossError` *before* any weight
+    changes when a loss is NaN/inf. ``step`` is the index of this step (0-based), used for
+    ``gan_start_step`` and in messages.
+    """
+    lc, tc = cfg.loss, cfg.train
+    device = batch["imgs"].device
+    use_gan = lc.gan and step >= lc.gan_start_step
+    for m in models.values():
+        m.train()
+    out = forward_snippet(models, batch, cfg, tc.amp)
+    log = {"l_g": out["l_g"]}
+    # --- D update (eq. 4, D maximises V): real target vs detached reconstruction ---
+    if use_gan:
+        fake = reconstructed_targets(out)
+        with autocast_context(device, tc.amp):
+            d_real = models["disc"](out["target"])
+            d_fake = models["disc"](fake.detach())
+        l_disc = losses.discriminator_loss(d_real.float(), d_fake.float())
+        _check_finite(step, {"l_disc": l_disc, "l_g": out["l_g"]}, "discriminator step", distributed)
+        opts.disc.zero_grad(set_to_none=True)
+        _backward_step(l_disc, models["disc"].parameters(), opts.disc, opts.scalers.get("disc"), tc.grad_clip)
+        log["l_disc"] = l_disc
+        log["d_real"] = torch.sigmoid(d_real.float()).mean()
+        log["d_fake"] = torch.sigmoid(d_fake.float()).mean()
+    # --- E/G/pose update (eq. 5): L_g + beta * non-saturating adversarial term ---
+    total = out["l_g"] + lc.smoothness_weight * out["l_smooth"]
+    if use_gan:
+        disc = getattr(models["disc"], "module", models["disc"])  # plain module: no DDP sync for D here
+        for p in disc.parameters():  # D is a fixed critic in this half of the step
+            p.requires_grad_(False)
+        try:
+            with autocast_context(device, tc.amp):
+                d_fake_g = disc(fake)
+            l_adv = losses.generator_adversarial_loss(d_fake_g.float())
+        finally:
+            for p in disc.parameters():
+                p.requires_grad_(True)
+        if lc.beta == "auto":
+            beta = lc.beta_scale * beta_est.update(out["l_g"].item(), l_adv.item())
+        else:
+            beta = float(lc.beta)
+        total = total + beta * l_adv
+        log["l_adv"] = l_adv
+        log["beta"] = torch.tensor(beta)
+    log["loss"] = total
+    _check_finite(step, {"loss": total}, "generator step", distributed)
+    opts.gen.zero_grad(set_to_none=True)
+    gen_params = [p for g in opts.gen.param_groups for p in g["params"]]
+    _backward_step(total, gen_params, opts.gen, opts.scalers.get("gen"), tc.grad_clip)
+    with torch.no_grad():
+        log["depth_spread"] = losses.log_depth_spread(out["depths"][0])
+        log["trans"] = out["pose"][..., :3].norm(dim=-1).mean()
+    return {k: float(v.detach()) for k, v in log.items()}

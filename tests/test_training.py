@@ -1,0 +1,225 @@
+"""Training machinery: checkpoints (atomic, weights_only, architecture checks), exact resume after
+SIGKILL, the NaN guard, the collapse guard, config round trips and the CLI."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from ganvo_lite.config import Config, LossConfig
+from ganvo_lite.errors import CheckpointError, NonFiniteLossError
+from ganvo_lite.training import (DepthCollapseError, ResumableSampler, Trainer, load_checkpoint, load_models,
+                                 save_checkpoint)
+
+REPO = Path(__file__).resolve().parents[1]
+#: a tiny run: mini networks at 32x96, batch 2, one thread (each step ~0.1 s; robust to a busy machine)
+TINY = ["data.height=32", "data.width=96", "train.batch_size=2", "train.val_every=0", "train.log_every=1",
+        "train.threads=1", "data.augment=true"]
+
+
+def tiny_config(root, **train) -> Config:
+    from ganvo_lite.commands.train import apply_overrides
+
+    cfg = apply_overrides(Config.preset("mini"), TINY)
+    cfg.data.root = str(root)
+    for k, v in train.items():
+        setattr(cfg.train, k, v)
+    return cfg
+
+
+def _states_equal(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+# ---------------------------------------------------------------- config
+def test_config_round_trip_and_presets():
+    for name in ("mini", "kitti"):
+        cfg = Config.preset(name)
+        assert Config.from_dict(cfg.to_dict()) == cfg
+    mini, kitti = Config.preset("mini"), Config.preset("kitti")
+    assert (mini.data.height, mini.data.width) == (64, 208)
+    assert (kitti.data.height, kitti.data.width, kitti.train.batch_size) == (128, 416, 8)
+    assert (kitti.train.adam_beta1, kitti.train.adam_beta2, kitti.train.lr) == (0.9, 0.999, 2e-4)
+    with pytest.raises(ValueError, match="unknown field"):
+        Config.from_dict({**mini.to_dict(), "loss": {"no_such_switch": 1}})
+    with pytest.raises(ValueError, match="preset"):
+        Config.preset("huge")
+
+
+def test_cli_set_overrides_fields_with_types():
+    from ganvo_lite.commands.train import apply_overrides
+
+    cfg = apply_overrides(Config.preset("mini"), ["loss.gan=false", "train.lr=1e-3", "loss.beta=0.5",
+                                                  "data.pose_sequences=[\"09\"]", "train.amp=bf16"])
+    assert cfg.loss.gan is False and cfg.train.lr == 1e-3 and cfg.loss.beta == 0.5
+    assert cfg.data.pose_sequences == ["09"] and cfg.train.amp == "bf16"
+    with pytest.raises(SystemExit, match="no field"):
+        apply_overrides(Config.preset("mini"), ["loss.nope=1"])
+
+
+# ---------------------------------------------------------------- sampler
+def test_resumable_sampler_skips_consumed_batches_and_splits_ranks():
+    data = list(range(10))
+    full = ResumableSampler(data, seed=3)
+    full.set_position(epoch=2, batches_done=0, batch_size=3)
+    order = list(full)
+    part = ResumableSampler(data, seed=3)
+    part.set_position(epoch=2, batches_done=2, batch_size=3)
+    assert list(part) == order[6:] and len(part) == 4
+    other = ResumableSampler(data, seed=3)
+    other.set_position(epoch=3, batches_done=0, batch_size=3)
+    assert list(other) != order and sorted(other) == sorted(order)
+    r0, r1 = ResumableSampler(data, 2, 0, seed=3), ResumableSampler(data, 2, 1, seed=3)
+    assert not set(r0) & set(r1) and len(list(r0)) == 5
+
+
+# ---------------------------------------------------------------- checkpoints
+def test_checkpoint_atomic_and_weights_only(tmp_path):
+    path = tmp_path / "c.pt"
+    save_checkpoint(path, {"format": "ganvo_lite.checkpoint/1", "x": torch.arange(3)})
+    assert torch.equal(load_checkpoint(path)["x"], torch.arange(3))
+    assert [p.name for p in tmp_path.iterdir()] == ["c.pt"]   # no temporary file left behind
+    # a pickle that needs arbitrary code (a python object) is refused by weights_only=True
+    torch.save({"format": "ganvo_lite.checkpoint/1", "obj": Path("x")}, tmp_path / "evil.pt")
+    with pytest.raises(CheckpointError, match="evil.pt"):
+        load_checkpoint(tmp_path / "evil.pt")
+    with pytest.raises(CheckpointError, match="not found"):
+        load_checkpoint(tmp_path / "missing.pt")
+    torch.save({"something": 1}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="not a ganvo_lite checkpoint"):
+        load_checkpoint(tmp_path / "other.pt")
+
+
+def _fake_checkpoint(path, cfg: Config, models) -> None:
+    save_checkpoint(path, {"format": "ganvo_lite.checkpoint/1", "config": cfg.to_dict(),
+                           "models": {k: m.state_dict() for k, m in models.items()}})
+
+
+def test_load_models_rejects_other_preset_and_architecture(tmp_path):
+    from ganvo_lite.models import build_models
+
+    cfg = Config.preset("mini")
+    torch.manual_seed(1)
+    models = build_models(cfg.model)
+    path = tmp_path / "mini.pt"
+    _fake_checkpoint(path, cfg, models)
+    loaded, loaded_cfg = load_models(path, "cpu", expect="mini")
+    assert loaded_cfg == cfg
+    assert _states_equal(loaded["depth"].state_dict(), models["depth"].state_dict())
+    with pytest.raises(CheckpointError, match=r"mini\.pt.*preset 'mini', requested 'kitti'"):
+        load_models(path, "cpu", expect="kitti")
+    other = Config.preset("mini")
+    other.model = other.model.replace(lstm_hidden=64)
+    with pytest.raises(CheckpointError, match=r"mini\.pt.*lstm_hidden"):
+        load_models(path, "cpu", expect=other)
+    # weights of one architecture under the config of another: caught by the key/shape check
+    bad = tmp_path / "bad.pt"
+    _fake_checkpoint(bad, other, models)
+    with pytest.raises(CheckpointError, match=r"bad\.pt.*pose network has another architecture"):
+        load_models(bad, "cpu")
+
+
+# ---------------------------------------------------------------- resume after SIGKILL (CLI)
+def _train_cmd(root, out, steps, resume=False):
+    cmd = [sys.executable, "-m", "ganvo_lite", "train", "--preset", "mini", "--data", str(root), "--out", str(out),
+           "--max-steps", str(steps), "--ckpt-every", "3", "--quiet"]
+    for s in TINY:
+        cmd += ["--set", s]
+    return cmd + (["--resume"] if resume else [])
+
+
+def test_resume_after_sigkill_is_exact(tmp_path, mini_root):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    steps = 12
+    ref, run = tmp_path / "ref", tmp_path / "run"
+    subprocess.run(_train_cmd(mini_root, ref, steps), check=True, env=env, cwd=REPO, timeout=120)
+
+    proc = subprocess.Popen(_train_cmd(mini_root, run, steps), env=env, cwd=REPO)
+    ckpt = run / "checkpoint.pt"
+    deadline = time.time() + 120
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.005)
+    assert proc.poll() is None, "training ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = load_checkpoint(ckpt)["step"]
+    assert 0 < killed_at < steps
+    subprocess.run(_train_cmd(mini_root, run, steps, resume=True), check=True, env=env, cwd=REPO, timeout=120)
+
+    a, b = load_checkpoint(ref / "checkpoint.pt"), load_checkpoint(ckpt)
+    assert a["step"] == b["step"] == steps
+    for name in ("depth", "disc", "pose"):
+        assert _states_equal(a["models"][name], b["models"][name]), name
+    assert a["beta"] == b["beta"]
+    # the log of the resumed run has each step once (the killed run's tail was dropped)
+    rows = (run / "log.csv").read_text().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in rows] == list(range(1, steps + 1))
+
+
+# ---------------------------------------------------------------- NaN guard
+class Poisoned(torch.utils.data.Dataset):
+    """Wraps a dataset; once ``on`` is set, every snippet is NaN."""
+
+    def __init__(self, ds):
+        self.ds, self.on = ds, False
+
+    def __len__(self):
+        return len(self.ds)
+
+    def set_epoch(self, epoch):
+        self.ds.set_epoch(epoch)
+
+    def __getitem__(self, i):
+        item = self.ds[i]
+        if self.on:
+            item["imgs"] = torch.full_like(item["imgs"], float("nan"))
+        return item
+
+
+def test_nan_guard_stops_and_keeps_last_checkpoint(tmp_path, mini_root):
+    from ganvo_lite.training.data import build_train_set
+
+    cfg = tiny_config(mini_root, ckpt_every=2)
+    data = Poisoned(build_train_set(cfg))
+    trainer = Trainer(cfg, tmp_path, train_set=data, val_sets={}, quiet=True)
+    trainer.fit(max_steps=4)
+    before = {k: {n: t.clone() for n, t in m.state_dict().items()} for k, m in trainer.models.items()}
+    data.on = True
+    with pytest.raises(NonFiniteLossError, match=r"non-finite loss at step 4 .*last checkpoint is unchanged"):
+        trainer.fit(max_steps=8)
+    saved = load_checkpoint(tmp_path / "checkpoint.pt")
+    assert saved["step"] == 4
+    for k in before:
+        assert _states_equal(saved["models"][k], before[k]), k
+        # no optimiser update was applied (BatchNorm running stats did see the NaN batch in the forward
+        # pass, which is why training stops instead of carrying on)
+        params = dict(trainer.models[k].named_parameters())
+        assert all(torch.equal(p, before[k][n]) for n, p in params.items()), k
+
+
+# ---------------------------------------------------------------- collapse guard
+def test_collapse_guard_stops_a_constant_depth_run(tmp_path, mini_root):
+    from ganvo_lite.training.data import build_train_set
+
+    # an impossible threshold makes every row a "collapse": the guard must fire after `patience` rows
+    cfg = tiny_config(mini_root, collapse_spread=100.0, collapse_warmup=2, collapse_patience=2, ckpt_every=100)
+    trainer = Trainer(cfg, tmp_path, train_set=build_train_set(cfg), val_sets={}, quiet=True)
+    with pytest.raises(DepthCollapseError, match="depth collapse at step 3"):
+        trainer.fit(max_steps=10)
+
+
+def test_no_gan_config_trains_without_discriminator(tmp_path, mini_root):
+    from ganvo_lite.training.data import build_train_set
+
+    cfg = tiny_config(mini_root)
+    cfg.loss = LossConfig(gan=False)
+    trainer = Trainer(cfg, tmp_path, train_set=build_train_set(cfg), val_sets={}, quiet=True)
+    d0 = {n: t.clone() for n, t in trainer.models["disc"].state_dict().items()}
+    trainer.fit(max_steps=2)
+    assert trainer.opts.disc is None
+    assert _states_equal(trainer.models["disc"].state_dict(), d0)
+    assert "l_adv" not in trainer.history[-1]
