@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 #: Bump whenever the rendered bytes change: ``ensure_mini`` re-renders folders of another version.
-GENERATOR_VERSION = "mini-2"
+GENERATOR_VERSION = "mini-3"
 DEFAULT_SEED = 2019
 IMAGE_HW = (128, 416)  # the paper's training size
 MAX_DEPTH = 80.0  # ground-truth depth beyond this (and the sky) is written as 0 = no measurement
@@ -99,8 +99,10 @@ DATE_CALIB = {
                        latlon=(48.9830, 8.3940)),
 }
 _ALT0 = 115.0
-_LIDAR_ELEVATIONS_DEG = np.linspace(2.0, -14.5, 64)  # 64 rings inside camera 2's vertical field of view
-_LIDAR_AZIMUTHS_DEG = np.arange(-40.0, 40.0 + 1e-9, 1.0)
+# 32 rings 0.53 deg apart inside camera 2's vertical field of view (~2 image rows apart at 128 rows, so
+# they show as rings, as KITTI's do at full resolution), 0.4 deg azimuth steps across its width
+_LIDAR_ELEVATIONS_DEG = np.linspace(2.0, -14.5, 32)
+_LIDAR_AZIMUTHS_DEG = np.arange(-40.0, 40.0 + 1e-9, 0.4)
 _LIDAR_RANGE = 120.0
 
 
@@ -161,7 +163,7 @@ def drive_scene(spec: DriveSpec, seed: int = DEFAULT_SEED):
 def lidar_scan(depth: np.ndarray, luma: np.ndarray, K: np.ndarray, T_velo_to_cam2: np.ndarray) -> np.ndarray:
     """A sparse LiDAR-like scan ``(M, 4) float32`` (x, y, z in the velodyne frame, reflectance).
 
-    64 rings x 1-degree azimuth steps inside camera 2's field of view. Each LiDAR direction is mapped to
+    32 rings (+2 to -14.5 deg) x 0.4-degree azimuth steps inside camera 2's field of view. Each LiDAR direction is mapped to
     the nearest camera-2 pixel centre and the point is that pixel's rendered surface point (exact: the
     depth at pixel centres is exact), so projecting the scan back with ``P_rect_02`` lands on pixel
     centres. (The Eigen ``velodyne_to_depth`` then shifts by one pixel, its MATLAB legacy.) Sky and

@@ -234,11 +234,13 @@ def _material_tile(rng: np.random.Generator, m: int) -> np.ndarray:
 
 
 class TextureBank:
-    """All material tiles with their mip pyramids.
+    """All material tiles with their mip pyramids, packed into one atlas per mip level.
 
     ``levels[m][l]`` is level ``l`` of material ``m``: ``(S >> l, S >> l, 3) float32``, made by 2x2 box
-    filtering (exact for periodic tiles). Lookups use OpenCV's ``remap`` (bilinear, wrap-around) inside
-    one mip level at a time; :meth:`sample` blends two levels (trilinear filtering).
+    filtering (exact for periodic tiles). For lookups, level ``l`` of every material is stacked into one
+    atlas (material ``m`` in rows ``m * (s + 2)`` onwards, ``s = S >> l``), each tile padded by one texel
+    copied from its opposite edge, so that OpenCV's bilinear ``remap`` wraps around inside a tile and one
+    call serves all materials. :meth:`sample` blends two levels (trilinear filtering).
     """
 
     def __init__(self, tiles: np.ndarray):
@@ -252,6 +254,31 @@ class TextureBank:
                 t = pyramid[-1]
                 pyramid.append(0.25 * (t[0::2, 0::2] + t[1::2, 0::2] + t[0::2, 1::2] + t[1::2, 1::2]))
             self.levels.append([np.ascontiguousarray(p, dtype=np.float32) for p in pyramid])
+        self.atlas = [
+            np.ascontiguousarray(np.concatenate(
+                [np.pad(self.levels[m][l], ((1, 1), (1, 1), (0, 0)), mode="wrap") for m in range(self.count)]))
+            for l in range(_LEVELS)
+        ]
+
+    def _lookup(self, level: int, material, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Bilinear lookup ``(N, 3)`` in mip ``level`` of ``material`` (int or ``(N,)``)."""
+        size = TEX_SIZE >> level
+        n = len(u)
+        if n == 0:
+            return np.zeros((0, 3), np.float32)
+        # texel centres sit at half-integers; wrap into the tile, then shift past the padding row/column
+        x = (np.mod(np.asarray(u, dtype=np.float64) / (1 << level) - 0.5, size) + 1.0).astype(np.float32)
+        y = (np.mod(np.asarray(v, dtype=np.float64) / (1 << level) - 0.5, size) + 1.0
+             + np.asarray(material, dtype=np.float64) * (size + 2)).astype(np.float32)
+        cols = 1024  # remap wants maps of fewer than 32767 rows and columns: fold the list into a 2-D map
+        rows = -(-n // cols)
+        pad = rows * cols - n
+        if pad:
+            x = np.concatenate([x, np.ones(pad, np.float32)])
+            y = np.concatenate([y, np.ones(pad, np.float32)])
+        out = cv2.remap(self.atlas[level], x.reshape(rows, cols), y.reshape(rows, cols), cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_REPLICATE)
+        return out.reshape(-1, 3)[:n]
 
     def sample_level(self, material: int, u: np.ndarray, v: np.ndarray, level: int) -> np.ndarray:
         """Bilinear lookup ``(N, 3) float32`` of one material in one fixed mip ``level``.
@@ -259,20 +286,7 @@ class TextureBank:
         ``u, v`` are ``(N,)`` texel coordinates at level 0 (column, row; texel centres at half-integers),
         any real value: tiles repeat.
         """
-        size = TEX_SIZE >> level
-        # wrap first: remap's fixed-point maps only hold coordinates up to +-32767
-        x = np.mod(np.asarray(u, dtype=np.float64) / (1 << level) - 0.5, size).astype(np.float32)
-        y = np.mod(np.asarray(v, dtype=np.float64) / (1 << level) - 0.5, size).astype(np.float32)
-        n = len(x)
-        cols = 1024  # remap wants maps of fewer than 32767 rows and columns: fold the list into a 2-D map
-        rows = -(-n // cols)
-        pad = rows * cols - n
-        if pad:
-            x = np.concatenate([x, np.zeros(pad, np.float32)])
-            y = np.concatenate([y, np.zeros(pad, np.float32)])
-        out = cv2.remap(self.levels[material][level], x.reshape(rows, cols), y.reshape(rows, cols),
-                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        return out.reshape(-1, 3)[:n]
+        return self._lookup(level, material, u, v)
 
     def sample(self, material: np.ndarray, u: np.ndarray, v: np.ndarray, lod: np.ndarray) -> np.ndarray:
         """Trilinear (mip-mapped) lookup with wrap-around.
@@ -288,16 +302,15 @@ class TextureBank:
         lod = np.clip(np.asarray(lod, dtype=np.float64), 0.0, _LEVELS - 1.0)
         l0 = np.minimum(np.floor(lod).astype(np.int64), _LEVELS - 2)
         frac = (lod - l0).astype(np.float32)[:, None]
-        key = np.asarray(material, dtype=np.int64) * _LEVELS + l0
-        order = np.argsort(key, kind="stable")
-        keys, starts = np.unique(key[order], return_index=True)
+        material = np.asarray(material, dtype=np.int64)
+        order = np.argsort(l0, kind="stable")
+        levels, starts = np.unique(l0[order], return_index=True)
         ends = np.r_[starts[1:], len(order)]
-        out = np.empty((len(key), 3), dtype=np.float32)
-        for k, a, b in zip(keys, starts, ends):
-            m, l = divmod(int(k), _LEVELS)
+        out = np.empty((len(l0), 3), dtype=np.float32)
+        for l, a, b in zip(levels, starts, ends):
             idx = order[a:b]
-            c0 = self.sample_level(m, u[idx], v[idx], l)
-            c1 = self.sample_level(m, u[idx], v[idx], l + 1)
+            c0 = self._lookup(int(l), material[idx], u[idx], v[idx])
+            c1 = self._lookup(int(l) + 1, material[idx], u[idx], v[idx])
             out[idx] = c0 + (c1 - c0) * frac[idx]
         return out
 
