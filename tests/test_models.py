@@ -61,6 +61,9 @@ def test_odd_sizes_and_switches():
     with torch.no_grad():
         out = net(torch.rand(1, 3, 37, 101))
     assert len(out) == 1 and tuple(out[0].shape) == (1, 1, 37, 101)
+    # without skips G is a pure DCGAN generator: fractional-strided convolutions and one output conv
+    convs = [m for m in net.generator.modules() if isinstance(m, CONVS)]
+    assert sum(isinstance(m, nn.ConvTranspose2d) for m in convs) == 7 and len(convs) == 8
     net = DepthNet(ModelConfig.preset("mini")).eval()
     with torch.no_grad():
         out = net(torch.rand(1, 3, 37, 101))
@@ -90,6 +93,7 @@ def test_depth_positive_and_in_range(bias):
         assert torch.isfinite(d).all() and (d > 0).all()
         assert d.min() >= cfg.min_depth and d.max() <= cfg.max_depth
         assert q.min() >= 1 / cfg.max_depth - 1e-7 and q.max() <= 1 / cfg.min_depth + 1e-6
+        assert torch.allclose(d * q, torch.ones_like(d), rtol=1e-5)  # depth = 1 / disparity
     if bias == 50.0:  # t -> 1: the nearest depth
         assert torch.allclose(depths[0], torch.full_like(depths[0], cfg.min_depth), rtol=1e-5)
     if bias == -50.0:  # t -> -1: the farthest depth

@@ -22,7 +22,10 @@ class ModelConfig:
     # ---- depth: encoder E ---------------------------------------------------------------------------
     # Output channels of E's stages. Stage i (i = 1..7) halves the resolution with a stride-2 convolution
     # (DCGAN: strided convolutions instead of pooling), so the deepest map z is 1/128 of the input.
-    enc_channels: tuple = (32, 64, 128, 256, 512, 512, 512)
+    # DispNet's widths (32-64-128-256) down to 1/16; the three deepest stages keep 256 instead of
+    # DispNet's 512: their maps are 4x13 pixels and smaller at 128x416, so a 512-channel layer is almost all
+    # weights (2.4 M each) and on CPU costs as much as a full-resolution layer while adding little.
+    enc_channels: tuple = (32, 64, 128, 256, 256, 256, 256)
     # Kernel size of each stage's strided convolution. The stem (first conv) reads the full-resolution
     # image, so a 5x5 there adds context for little cost (3 input channels); 3x3 elsewhere (DispNet: 7, 5, 3).
     enc_kernels: tuple = (5, 3, 3, 3, 3, 3, 3)
@@ -41,7 +44,7 @@ class ModelConfig:
     # Output channels of G's stages from coarse to fine; stage j doubles the resolution with a
     # fractional-strided (transposed) 4x4 convolution, so there are as many stages as E has. The last
     # (full-resolution) stage is kept narrow: it runs on H*W pixels and dominates G's cost.
-    dec_channels: tuple = (128, 128, 64, 32, 16, 8, 8)
+    dec_channels: tuple = (128, 128, 64, 32, 16, 16, 8)
     # U-Net skip connections from E's stage at the same resolution into G (deviation from the paper,
     # which feeds G only z: without them, unsupervised depth at this training budget stays blurry/flat).
     skips: bool = True
@@ -65,11 +68,13 @@ class ModelConfig:
     disc_channels: tuple = (64, 128, 256, 512)
 
     # ---- pose regressor -----------------------------------------------------------------------------
-    # Output channels of the pose CNN's stride-2 convolutions (SfMLearner's pose net widths); it reads a
-    # (target, source) pair stacked as 6 channels and ends in a global average over space.
-    pose_channels: tuple = (16, 32, 64, 128, 256, 256, 256)
-    # Kernel sizes of the pose CNN's convolutions.
-    pose_kernels: tuple = (5, 3, 3, 3, 3, 3, 3)
+    # Output channels of the pose CNN's stride-2 convolutions (SfMLearner's pose net widths, one stage
+    # narrower at 1/32 for speed); it reads a (target, source) pair stacked as 6 channels and ends in a
+    # global average over space.
+    pose_channels: tuple = (16, 32, 64, 128, 128, 256, 256)
+    # Kernel sizes of the pose CNN's convolutions: 3x3 throughout (SfMLearner: 7, 5, then 3); the larger
+    # stem kernels cost 20% of the pose net's time for no clear gain in the receptive field (255 px here).
+    pose_kernels: tuple = (3, 3, 3, 3, 3, 3, 3)
     # Batch norm in the pose CNN (the paper uses BN in all layers but the outputs). With batch 4 and N = 3
     # the statistics come from 8 pairs x H x W positions per channel, which is enough; turn it off if
     # train/eval differences show up in pose.

@@ -47,17 +47,32 @@ class PoseRegressor(nn.Module):
         if self.channels_last:
             self.cnn.to(memory_format=torch.channels_last)
 
-    def pair_features(self, snippet: torch.Tensor) -> torch.Tensor:
-        """``(B, N, 3, H, W)`` -> CNN features of the (target, source) pairs ``(B, N-1, C)``."""
+    def make_pairs(self, snippet: torch.Tensor) -> torch.Tensor:
+        """``(B, N, 3, H, W)`` in [0, 1] -> ``(B*(N-1), 6, H, W)`` in [-1, 1]: row ``b*(N-1) + k`` stacks the
+        target (centre frame) and the k-th source (temporal order) of snippet b.
+
+        Written straight into the memory layout the CNN runs in (one copy of each frame, no
+        intermediate tensors: at 128x416 the naive stack/cat/convert costs as much as two conv layers)."""
         B, N, _, H, W = snippet.shape
         t = N // 2
-        src_idx = [i for i in range(N) if i != t]  # temporal order
-        tgt = snippet[:, t:t + 1].expand(B, N - 1, 3, H, W)
-        pairs = torch.cat([tgt, snippet[:, src_idx]], dim=2)  # (B, N-1, 6, H, W)
-        x = pairs.reshape(B * (N - 1), 6, H, W) * 2.0 - 1.0
-        if self.channels_last:
-            x = x.contiguous(memory_format=torch.channels_last)
-        x = self.cnn(x)  # (B*(N-1), C, h, w)
+        frames = snippet.mul(2.0).sub_(1.0)  # [0, 1] -> [-1, 1], once per frame
+        if self.channels_last:  # storage (B, N-1, H, W, 6), viewed as NCHW with channels-last strides
+            buf = frames.new_empty(B, N - 1, H, W, 6)
+            chan = lambda x: x.permute(0, 1, 3, 4, 2)  # noqa: E731  (B, n, 3, H, W) -> (B, n, H, W, 3)
+            buf[..., :3] = chan(frames[:, t:t + 1])  # the target, broadcast over the N-1 pairs
+            buf[:, :t, ..., 3:] = chan(frames[:, :t])  # sources before the target
+            buf[:, t:, ..., 3:] = chan(frames[:, t + 1:])  # sources after it
+            return buf.reshape(B * (N - 1), H, W, 6).permute(0, 3, 1, 2)
+        buf = frames.new_empty(B, N - 1, 6, H, W)
+        buf[:, :, :3] = frames[:, t:t + 1]
+        buf[:, :t, 3:] = frames[:, :t]
+        buf[:, t:, 3:] = frames[:, t + 1:]
+        return buf.reshape(B * (N - 1), 6, H, W)
+
+    def pair_features(self, snippet: torch.Tensor) -> torch.Tensor:
+        """``(B, N, 3, H, W)`` -> CNN features of the (target, source) pairs ``(B, N-1, C)``."""
+        B, N = snippet.shape[:2]
+        x = self.cnn(self.make_pairs(snippet))  # (B*(N-1), C, h, w)
         return x.mean(dim=(2, 3)).reshape(B, N - 1, -1)  # global average over space
 
     def forward(self, snippet: torch.Tensor) -> torch.Tensor:
