@@ -141,3 +141,18 @@ def test_pose_vectors_from_cached_frames_match_the_window_dataset(tiny_root, che
         ref = models["pose"](torch.stack([windows[i]["imgs"] for i in range(len(windows))])).double().numpy()
     assert ours.shape == (ODO_FRAMES - 2, 2, 6)
     np.testing.assert_allclose(ours, ref, atol=1e-5)
+
+
+def test_evaluate_cli_with_explicit_kitti_roots(tiny_root, checkpoint, tmp_path, monkeypatch):
+    # the real-KITTI way: split file, raw root and odometry root given, no --data (and no miniature
+    # dataset is rendered for it)
+    import ganvo_lite.data.synthetic as synthetic
+
+    monkeypatch.setattr(synthetic, "ensure_mini", lambda *a, **k: pytest.fail("miniature dataset requested"))
+    out = tmp_path / "k"
+    assert main(["evaluate", "--checkpoint", str(checkpoint), "--split", str(tiny_root / "splits" / "eigen_test_files.txt"),
+                 "--raw-root", str(tiny_root / "raw"), "--odometry-root", str(tiny_root / "odometry"),
+                 "--sequences", "9", "--no-figures", "--out", str(out)]) == 0
+    assert json.loads((out / "depth_results.json").read_text())["num_images"] == 2
+    assert list(json.loads((out / "pose_results.json").read_text())["sequences"]) == ["09"]
+    assert (out / "trajectories" / "tum_gt" / "09.txt").is_file()

@@ -10,6 +10,14 @@ Writes under ``--out``: ``depth_results.json`` / ``pose_results.json`` (all numb
 baselines), ``trajectories/{kitti,kitti_unaligned,kitti_gt}/<NN>.txt`` (12 numbers a line, readable by
 the KITTI devkit and evo), ``trajectories/{tum,tum_gt}/<NN>.txt`` (``t tx ty tz qx qy qz qw``) and
 ``figures/*.png``.
+
+Examples::
+
+    python -m ganvo_lite evaluate --checkpoint data/checkpoints/ganvo_mini.pt          # miniature dataset
+    python -m ganvo_lite evaluate --checkpoint ckpt.pt --task depth --gt velodyne \
+        --split splits/eigen_test_files.txt --raw-root /data/kitti_raw                 # real KITTI, Table II
+    python -m ganvo_lite evaluate --checkpoint ckpt.pt --task pose \
+        --odometry-root /data/kitti_odometry/dataset --sequences 09,10                 # real KITTI, Table I
 """
 from __future__ import annotations
 
@@ -118,7 +126,7 @@ def predict_pose_vectors(pose_net, frames, window: int, device, batch_size: int)
     return torch.cat(vecs).numpy()
 
 
-def evaluate_depth_task(models, cfg, args, root: Path, out: Path, device) -> dict:
+def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
     from ..data.dataset import SnippetDataset
     from ..data.kitti import RawDrive
 
@@ -181,7 +189,7 @@ def _odometry_lengths(gt_poses: np.ndarray) -> tuple[list[float], str]:
     return lengths, f"sequence only {total:.1f} m long: lengths 10%..80% of it instead of the devkit's 100..800 m"
 
 
-def evaluate_pose_task(models, cfg, args, root: Path, out: Path, device) -> dict:
+def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
     from ..data.dataset import SnippetDataset
     from ..data.odometry import OdometrySequence
 
@@ -263,12 +271,16 @@ def run(args: argparse.Namespace) -> int:
 
     device = _device(args.device)
     models, cfg = load_models(args.checkpoint, device)
-    if args.data is None:
+    needs_root = ((args.task in ("depth", "all") and (args.split is None or args.raw_root is None))
+                  or (args.task in ("pose", "all") and args.odometry_root is None))
+    if args.data is not None:
+        root = Path(args.data)
+    elif needs_root:  # the miniature dataset; real KITTI users pass --split/--raw-root/--odometry-root
         from ..data.synthetic import ensure_mini
 
         root = Path(ensure_mini())
     else:
-        root = Path(args.data)
+        root = None
     out = args.out or Path("runs") / "evaluate" / args.checkpoint.stem
     out.mkdir(parents=True, exist_ok=True)
     if args.task in ("depth", "all"):
