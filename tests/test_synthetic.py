@@ -162,6 +162,18 @@ def test_same_seed_same_bytes(tmp_path):
     assert (tmp_path / "a" / img).read_bytes() != (tmp_path / "c" / img).read_bytes()
 
 
+def test_worker_processes_give_the_same_bytes(tmp_path):
+    """Rendering in two worker subprocesses writes exactly what rendering in-process writes."""
+    drives = (TINY, TINY_TEST)
+    syn.render_mini(tmp_path / "one", seed=3, workers=1, drives=drives)
+    syn.render_mini(tmp_path / "two", seed=3, workers=2, drives=drives)
+    files = sorted(p.relative_to(tmp_path / "one") for p in (tmp_path / "one").rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(tmp_path / "two") for p in (tmp_path / "two").rglob("*") if p.is_file())
+    assert Path("MANIFEST.json") in files and Path("odometry/poses/09.txt") in files
+    for rel in files:
+        assert (tmp_path / "one" / rel).read_bytes() == (tmp_path / "two" / rel).read_bytes(), rel
+
+
 def test_ensure_mini_renders_once_and_survives_a_race(tmp_path):
     root = tmp_path / "mini"
     drives = (TINY, TINY_TEST)
