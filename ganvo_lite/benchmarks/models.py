@@ -4,11 +4,19 @@ Rows: parameter counts of E, G, D and the pose regressor (value + unit), then th
 inference at 128x416, batch 1, eval mode, ``torch.no_grad()``: depth (E + G) on one image and pose on a
 3-frame snippet. Targets for the "kitti" preset on 2 CPU cores: depth <= 27 ms, pose <= 10 ms.
 
+On a CPU each timing also gets a row with the *CPU time* of the call on one thread (median of
+``time.thread_time`` differences): on a shared machine wall times with 2 threads swing by 10x with the
+other load (each parallel region waits for its slowest, preempted thread), while single-thread CPU time
+stays within a few percent; 2-thread wall time is typically CPU time / 1.6-1.9 on a quiet machine.
+
 For scale, a last row times a DispNetS-like depth network (the SfMLearner layout: seven stages of two
 convolutions, kernels 7-5-3, widths 32-64-128-256-512-512-512, a transposed-conv + 3x3 decoder with
 four sigmoid outputs), built here from its layer list, under the same conditions.
 """
 from __future__ import annotations
+
+import statistics
+import time
 
 import torch
 from torch import nn
@@ -63,6 +71,30 @@ class _DispNetSLike(nn.Module):
         return outs[::-1]
 
 
+def cpu_time_row(name: str, fn, ctx: BenchContext) -> dict:
+    """Median single-thread CPU time of ``fn()`` in ms (robust to other processes on the machine)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for _ in range(ctx.warmup):
+            fn()
+        times = []
+        for _ in range(ctx.repeats):
+            t0 = time.thread_time()
+            fn()
+            times.append((time.thread_time() - t0) * 1e3)
+    finally:
+        torch.set_num_threads(threads)
+    return {"name": name, "value": round(statistics.median(times), 2), "unit": "ms CPU, 1 thread"}
+
+
+def _timed_rows(name: str, fn, ctx: BenchContext) -> list[dict]:
+    rows = [{"name": name, **time_call(fn, ctx)}]
+    if ctx.device.type == "cpu":
+        rows.append(cpu_time_row(f"{name} (CPU time)", fn, ctx))
+    return rows
+
+
 def run(ctx: BenchContext) -> list[dict]:
     rows: list[dict] = []
     presets = ("mini",) if ctx.quick else ("mini", "kitti")
@@ -78,14 +110,11 @@ def run(ctx: BenchContext) -> list[dict]:
             rows.append({"name": f"{preset}: parameters {name}", "value": count_parameters(module),
                          "unit": "params"})
         with torch.no_grad():
-            rows.append({"name": f"{preset}: depth E+G 1x3x{size[0]}x{size[1]} eval",
-                         **time_call(lambda: depth(img), ctx)})
-            rows.append({"name": f"{preset}: pose 3-frame 1x3x3x{size[0]}x{size[1]} eval",
-                         **time_call(lambda: pose(snippet), ctx)})
+            rows += _timed_rows(f"{preset}: depth E+G 1x3x{size[0]}x{size[1]} eval", lambda: depth(img), ctx)
+            rows += _timed_rows(f"{preset}: pose 3-frame 1x3x3x{size[0]}x{size[1]} eval", lambda: pose(snippet), ctx)
     if not ctx.quick:
         ref = _DispNetSLike().to(ctx.device).eval()
         rows.append({"name": "reference: DispNetS-like parameters", "value": count_parameters(ref), "unit": "params"})
         with torch.no_grad():
-            rows.append({"name": f"reference: DispNetS-like depth 1x3x{H}x{W} eval",
-                         **time_call(lambda: ref(img), ctx)})
+            rows += _timed_rows(f"reference: DispNetS-like depth 1x3x{H}x{W} eval", lambda: ref(img), ctx)
     return rows
