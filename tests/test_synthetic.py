@@ -206,6 +206,19 @@ def test_ensure_mini_renders_once_and_survives_a_race(tmp_path):
     assert len(seq) == 6 and seq.poses().shape == (6, 4, 4)
 
 
+def test_make_mini_command_keeps_a_current_dataset(tmp_path, capsys):
+    from ganvo_lite.__main__ import main
+
+    root = syn.ensure_mini(tmp_path / "mini", workers=1, drives=(TINY,))
+    stamp = (root / "MANIFEST.json").stat().st_mtime_ns
+    assert main(["make-mini", "--root", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert "1 drives (4 train, 0 val, 0 test frames)" in out
+    assert (root / "MANIFEST.json").stat().st_mtime_ns == stamp  # nothing re-rendered
+    with pytest.raises(SystemExit):
+        main(["make-mini", "--seed", "not-a-number"])
+
+
 # ------------------------------------------------------------------------------------------------
 # the miniature dataset, through the readers
 # ------------------------------------------------------------------------------------------------
