@@ -25,33 +25,31 @@ def mini_models():
     return build_models(ModelConfig.preset("mini"))
 
 
+@pytest.fixture(scope="module")
+def kitti_models():
+    torch.manual_seed(0)
+    return build_models(ModelConfig.preset("kitti"))
+
+
 def leaves(module: nn.Module) -> list[nn.Module]:
     """Leaf modules in registration order (the order the blocks apply them)."""
     return [m for m in module.modules() if len(list(m.children())) == 0]
 
 
 # ---------------------------------------------------------------------------------------------------- shapes
+@pytest.mark.parametrize("preset", ["mini", "kitti"])
 @pytest.mark.parametrize("H,W", SIZES)
-def test_output_shapes_mini(mini_models, H, W):
-    depth, disc, pose = (mini_models[k].eval() for k in ("depth", "disc", "pose"))
-    img = torch.rand(2, 3, H, W)
+def test_output_shapes(mini_models, kitti_models, preset, H, W):
+    nets = mini_models if preset == "mini" else kitti_models
+    depth, disc, pose = (nets[k].eval() for k in ("depth", "disc", "pose"))
+    B = 2 if preset == "mini" else 1
+    img = torch.rand(B, 3, H, W)
     with torch.no_grad():
         out = depth(img)
-        assert [tuple(d.shape) for d in out] == [(2, 1, H // 2 ** s, W // 2 ** s) for s in range(4)]
-        assert tuple(disc(img).shape) == (2, 1, H // 16, W // 16)
+        assert [tuple(d.shape) for d in out] == [(B, 1, H // 2 ** s, W // 2 ** s) for s in range(4)]
+        assert tuple(disc(img).shape) == (B, 1, H // 16, W // 16)
         for n in (3, 5):
-            assert tuple(pose(torch.rand(2, n, 3, H, W)).shape) == (2, n - 1, 6)
-
-
-def test_output_shapes_kitti_preset():
-    nets = build_models("kitti")
-    img = torch.rand(1, 3, 128, 416)
-    with torch.no_grad():
-        out = nets["depth"].eval()(img)
-        assert [tuple(d.shape) for d in out] == [(1, 1, 128 // 2 ** s, 416 // 2 ** s) for s in range(4)]
-        assert tuple(nets["disc"].eval()(img).shape) == (1, 1, 8, 26)
-        for n in (3, 5):
-            assert tuple(nets["pose"].eval()(torch.rand(1, n, 3, 128, 416)).shape) == (1, n - 1, 6)
+            assert tuple(pose(torch.rand(B, n, 3, H, W)).shape) == (B, n - 1, 6)
 
 
 def test_odd_sizes_and_switches():
@@ -195,6 +193,22 @@ def test_backward_reaches_every_parameter(preset):
 
 
 # ----------------------------------------------------------------------------------------- eval mode
+def test_channels_last_is_only_a_layout(mini_models):
+    """The NCHW and channels-last paths compute the same function (same weights, both pair layouts)."""
+    cfg = ModelConfig.preset("mini").replace(channels_last=False)
+    plain = build_models(cfg)
+    img, snip = torch.rand(2, 3, 64, 208), torch.rand(2, 3, 3, 64, 208)
+    with torch.no_grad():
+        for key, x in (("depth", img), ("disc", img), ("pose", snip)):
+            plain[key].load_state_dict(mini_models[key].state_dict())
+            a, b = plain[key].eval()(x), mini_models[key].eval()(x)
+            a, b = (a, b) if isinstance(a, list) else ([a], [b])
+            for u, v in zip(a, b):
+                assert torch.allclose(u, v, rtol=1e-4, atol=1e-6), key
+        assert torch.equal(plain["pose"].make_pairs(snip), mini_models["pose"].make_pairs(snip))
+
+
+
 def test_eval_is_deterministic(mini_models):
     img, snip = torch.rand(2, 3, 64, 208), torch.rand(2, 5, 3, 64, 208)
     with torch.no_grad():
