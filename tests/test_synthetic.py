@@ -268,6 +268,15 @@ def test_images_depth_and_calibration(mini_root):
     ref = np.where(out["depth"] <= syn.MAX_DEPTH, out["depth"], 0)
     np.testing.assert_allclose(depth, ref, atol=0.5 / 256 + 1e-6)
     np.testing.assert_array_equal(read_png(drive.image_path(5)), out["rgb"])
+    # on road pixels the written depth is the ray / road-plane intersection, solved independently
+    # with the camera pose recovered from the OXTS files (world = the first camera, so the road plane
+    # is re-expressed through the rendered first pose)
+    T_w_first = plan.T_w_cam[0]
+    T = T_w_first @ drive.poses()[5]
+    rows, cols = np.nonzero((out["face"] == -1) & (depth > 0))
+    for j in np.linspace(0, len(rows) - 1, 7).astype(int):
+        z, _ = ray_plane_depth(T, drive.K(), rows[j], cols[j], (0, 0, 0), (1, 0, 0), (0, 1, 0))
+        assert depth[rows[j], cols[j]] == pytest.approx(z, abs=0.5 / 256 + 1e-4)
 
 
 def test_velodyne_projects_onto_the_depth_map(mini_root):
