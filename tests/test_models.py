@@ -308,3 +308,12 @@ def test_presets_differ_in_size():
         assert small[k] < large[k]
     assert math.isclose(ModelConfig.preset("kitti").min_depth, 0.1)
     assert ModelConfig.preset("kitti").skips and ModelConfig.preset("mini").num_scales == 4
+
+
+def test_outputs_float32_under_autocast(mini_models):
+    """Depth and pose leave the networks in float32 even under bfloat16 autocast (the tanh -> depth map
+    needs the precision near t = -1)."""
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        depths = mini_models["depth"].eval()(torch.rand(1, 3, 64, 208))
+        pose = mini_models["pose"].eval()(torch.rand(1, 3, 3, 64, 208))
+    assert all(d.dtype == torch.float32 for d in depths) and pose.dtype == torch.float32

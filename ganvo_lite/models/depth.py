@@ -190,6 +190,8 @@ class DepthNet(nn.Module):
             img = img.contiguous(memory_format=torch.channels_last)
         feats = self.encoder(img)
         ts = self.generator(feats, img.shape[-2:])
-        disps = [tanh_to_disparity(t, self.min_depth, self.max_depth) for t in ts]
+        # the map to metres runs in float32 even under autocast: in bfloat16, t has a resolution of 2^-8
+        # near -1, which would leave no representable depths between ~50 m and max_depth
+        disps = [tanh_to_disparity(t.float(), self.min_depth, self.max_depth) for t in ts]
         depths = [disparity_to_depth(d, self.min_depth, self.max_depth) for d in disps]
         return (depths, disps) if return_disp else depths

@@ -85,4 +85,4 @@ class PoseRegressor(nn.Module):
         f = self.pair_features(snippet)  # (B, N-1, C)
         h1, _ = self.lstm1(f)  # (B, N-1, hidden)
         h2, _ = self.lstm2(h1)  # (B, N-1, hidden)
-        return self.out(h2) * self.pose_scale  # (B, N-1, 6)
+        return self.out(h2).float() * self.pose_scale  # (B, N-1, 6), float32 also under autocast
