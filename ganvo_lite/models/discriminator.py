@@ -6,7 +6,7 @@ target reconstructed from a source view by warping with G's depth and the pose n
 
 Output: a *patch* of logits ``(B, 1, H/16, W/16)`` (four stages) rather than one number. A global output would
 need a fully connected layer or a global pooling, both against the rules above and tied to one image size;
-each patch logit judges one receptive field (about 60x60 pixels here), and warping errors from a wrong depth
+each patch logit judges one receptive field (78x78 pixels for four stages), and warping errors from a wrong depth
 are local (stretched edges, duplicated or missing texture), so local judgements are what carry the signal. The
 loss averages the patch terms. Logits, not probabilities: the loss uses ``binary_cross_entropy_with_logits``,
 which is stable where ``log(sigmoid(x))`` underflows.
