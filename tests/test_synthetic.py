@@ -131,7 +131,7 @@ def test_textures_are_world_anchored():
         view1 = ss.render_view(scene, K, level_camera(x=shift, height=h), H, W)
         diffs.append(np.abs(view0["rgb"][r0, col].astype(int) - view1["rgb"][r1, col].astype(int)).max())
     # the two pixels' footprints differ (another mip level), so allow small differences
-    assert max(diffs) <= 25, diffs
+    assert max(diffs) <= 12, diffs
     assert view0["rgb"][70:].std() > 10  # and the road is textured, not flat
 
 
