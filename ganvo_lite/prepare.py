@@ -112,6 +112,7 @@ class PrepareOptions:
     min_image_change: float = 0.003   # mean |grey change| in 0..1 to the last kept frame, when no speed exists
     remove_static: bool = True        # False keeps every frame (e.g. to inspect a drive)
     crop_hood: bool = True            # Cityscapes: drop the bottom HOOD_FRACTION (the car's bonnet)
+    workers: int = 1                  # folders prepared in parallel threads (the output does not depend on it)
 
     def key(self) -> dict:
         """The fields a finished folder must match to be reused."""
@@ -384,14 +385,33 @@ def _prepare_unit(unit: _Unit, out: Path, opt: PrepareOptions, progress: bool) -
 
 def _run_units(dataset: str, units: list[_Unit], out: Path, opt: PrepareOptions, progress: bool,
                summary: PrepareSummary) -> dict[str, dict]:
+    """Prepare every unit (in ``opt.workers`` threads: PNG decoding/encoding and resizing run in OpenCV
+    without the GIL). The first error stops the run; folders finished by then keep their markers."""
     records = {}
-    for unit in _bar(units, progress, desc=f"prepare {dataset}", unit="seq"):
-        record, skipped = _prepare_unit(unit, out, opt, progress)
+
+    def account(unit, record, skipped):
         records[unit.folder] = record
         (summary.skipped if skipped else summary.written).append(unit.folder)
         if not skipped:
             summary.frames_written += len(record["frames"])
         summary.static_removed += record["static_removed"]
+
+    if opt.workers <= 1:
+        for unit in _bar(units, progress, desc=f"prepare {dataset}", unit="seq"):
+            account(unit, *_prepare_unit(unit, out, opt, progress))
+    else:
+        from concurrent.futures import ThreadPoolExecutor, as_completed
+
+        pool = ThreadPoolExecutor(max_workers=opt.workers)
+        try:
+            futures = {pool.submit(_prepare_unit, u, out, opt, False): u for u in units}
+            for fut in _bar(as_completed(futures), progress, total=len(futures), desc=f"prepare {dataset}",
+                            unit="seq"):
+                account(futures[fut], *fut.result())
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    summary.written.sort()
+    summary.skipped.sort()
     return records
 
 

@@ -365,3 +365,22 @@ def test_cli_summary(tmp_path, capsys):
 def test_prepared_dataset_refuses_unfinished(tmp_path):
     with pytest.raises(DataFormatError, match="prepared.json"):
         prep.PreparedSnippetDataset(tmp_path, "train")
+
+
+def test_parallel_workers_give_the_same_output(raw_root, tmp_path):
+    root, test_split = raw_root
+    a, b = tmp_path / "serial", tmp_path / "threads"
+    prep.prepare_kitti_raw(root, a, "eigen", test_split=test_split, progress=False)
+    s = prep.prepare_kitti_raw(root, b, "eigen", test_split=test_split, progress=False,
+                               options=prep.PrepareOptions(workers=3))
+    assert s.written == sorted(prep.raw_folder_name(d) for d in TRAIN_DRIVES)
+    files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file() and p.name != prep.MANIFEST_NAME)
+    assert files == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file() and p.name != prep.MANIFEST_NAME)
+    for rel in files:
+        assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
+    # an unreadable frame in one thread stops the run with its path
+    bad = root / TRAIN_DRIVES[2] / "image_02" / "data" / "0000000001.png"
+    bad.write_bytes(b"\x89PNG broken")
+    with pytest.raises(DataFormatError) as err:
+        prep.prepare_kitti_raw(root, tmp_path / "t2", "eigen", progress=False, options=prep.PrepareOptions(workers=3))
+    assert err.value.path == str(bad)

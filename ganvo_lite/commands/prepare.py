@@ -14,8 +14,8 @@ Examples::
     python -m ganvo_lite prepare cityscapes --root /data/cityscapes --out /data/prep/cs --split train,val
 
 Re-running the same command resumes: finished folders are skipped. The output layout is described in
-:mod:`ganvo_lite.prepare`; train on it with ``python -m ganvo_lite train --data OUT`` or
-:class:`ganvo_lite.prepare.PreparedSnippetDataset`.
+:mod:`ganvo_lite.prepare`; :class:`ganvo_lite.prepare.PreparedSnippetDataset` reads it (e.g.
+``Trainer(cfg, run_dir, train_set=PreparedSnippetDataset(OUT, "train", augment=True))``, notebook 07).
 """
 from __future__ import annotations
 
@@ -62,6 +62,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--width", type=int, default=416, help="output width (paper: 416)")
     p.add_argument("--snippet-length", type=int, default=3, help="frames per snippet the lists are made for (3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the train/val drive shuffle")
+    p.add_argument("--workers", type=int, default=1,
+                   help="drives/sequences prepared in parallel threads (e.g. the number of cores; default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--json", type=Path, default=None, help="also write the summary as JSON here")
 
@@ -76,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f"prepare: --height/--width must be positive, got {args.height}x{args.width}")
     opt = prep.PrepareOptions(height=args.height, width=args.width, snippet_length=args.snippet_length,
                               min_speed=args.min_speed, min_image_change=args.min_image_change,
-                              remove_static=not args.keep_static, crop_hood=not args.no_hood_crop)
+                              remove_static=not args.keep_static, crop_hood=not args.no_hood_crop,
+                              workers=args.workers)
     common = dict(val_fraction=args.val_fraction, seed=args.seed, options=opt, progress=not args.quiet)
     if args.dataset == "kitti-raw":
         summary = prep.prepare_kitti_raw(
