@@ -44,6 +44,8 @@ class TrainConfig:
     batch_size: int = 8              # paper: mini-batch size 8 (per process under torchrun)
     lr: float = 2e-4                 # E/G/pose Adam lr; the paper's printed "0.1" is a typo (1e-4..2e-4 elsewhere)
     lr_disc: float = 2e-4            # D's Adam lr (DCGAN's 2e-4)
+    lr_decay_every: int = 0          # multiply both lrs by lr_decay every this many steps (0 = constant lr)
+    lr_decay: float = 0.5            # step-decay factor (stateless in the step, so resume stays exact)
     adam_beta1: float = 0.9          # paper: beta1 = 0.9
     adam_beta2: float = 0.999        # paper: beta2 = 0.999
     weight_decay: float = 0.0        # none in the paper
@@ -76,7 +78,8 @@ class DataConfig:
     width: int = 416                  # network input width (paper: 416)
     snippet_length: int = 3           # frames per training snippet (paper: 3, target = centre)
     ate_length: int = 5               # frames per ATE snippet (SfMLearner protocol: 5)
-    augment: bool = True              # photometric/flip augmentation of training snippets
+    augment: bool = True              # random scale-crop + photometric jitter of training snippets
+    cache_frames: bool = False        # keep decoded training frames in memory (mini: ~130 MB, 4x faster items)
     val_max_frames: int = 0           # cap on validation snippets per set (0 = all); keeps validation cheap
 
 
@@ -101,13 +104,25 @@ class Config:
             # same wall time, much worse (design.md section 6).
             cfg.data.height, cfg.data.width = 64, 208
             cfg.train.batch_size = 4          # fits 2 CPU cores; the prototype learned at batch 4
-            cfg.train.max_steps = 3000        # ~4-5 min on 2 cores
+            # measured on the miniature dataset (notebook 05): at 64x208 lr 1e-3 reaches a given abs_rel
+            # ~2x sooner than 2e-4 but oscillates at a constant rate (0.19 at 1250 steps, 0.23 at 1500),
+            # so it is halved every 400 steps
+            cfg.train.lr = 1e-3
+            cfg.train.lr_decay_every = 400
+            cfg.train.max_steps = 2000        # ~6 min on 2 idle cores
             cfg.train.log_every = 25
             cfg.train.val_every = 500
             cfg.train.ckpt_every = 500
-            cfg.train.collapse_warmup = 200
+            cfg.train.collapse_warmup = 400   # depth starts constant (spread ~0) and spreads within ~300 steps
+            cfg.train.collapse_patience = 4   # 4 rows x 25 steps below the threshold
             cfg.train.threads = 2             # the course machines have 2 cores
-            cfg.data.val_max_frames = 0
+            # GAN term at a tenth of the paper's balance and after a warm-up of pure reconstruction: with
+            # beta = E[L_g]/E[L_d] from step 0 the adversarial gradient dominated and depth degraded
+            # (abs_rel 0.74 -> 2.1 over steps 250-500 in a measured run)
+            cfg.loss.beta_scale = 0.1
+            cfg.loss.gan_start_step = 300
+            cfg.loss.smoothness_weight = 1e-3  # edge-aware smoothness: 0.24 vs 0.28 abs_rel at 600 steps
+            cfg.data.cache_frames = True      # the whole miniature dataset fits in memory
         return cfg
 
     # --- plain-python round trip (what checkpoints store) ---

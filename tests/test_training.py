@@ -223,3 +223,24 @@ def test_no_gan_config_trains_without_discriminator(tmp_path, mini_root):
     assert trainer.opts.disc is None
     assert _states_equal(trainer.models["disc"].state_dict(), d0)
     assert "l_adv" not in trainer.history[-1]
+
+
+def test_export_checkpoint_is_small_loadable_and_not_resumable(tmp_path):
+    from ganvo_lite.models import build_models
+    from ganvo_lite.training import export_checkpoint
+
+    cfg = Config.preset("mini")
+    models = build_models(cfg.model)
+    full = tmp_path / "full.pt"
+    _fake_checkpoint(full, cfg, models)
+    small = export_checkpoint(full, tmp_path / "small.pt")
+    loaded, _ = load_models(small, "cpu")
+    for name, m in models.items():
+        for key, t in m.state_dict().items():
+            want = t.half().float() if t.is_floating_point() else t   # float16 round trip, by hand
+            assert torch.equal(loaded[name].state_dict()[key], want), f"{name}.{key}"
+    trainer_cfg = Config.preset("mini")
+    trainer_cfg.train.val_every = 0
+    trainer = Trainer(trainer_cfg, tmp_path / "run", train_set=list(range(8)), val_sets={}, quiet=True)
+    with pytest.raises(CheckpointError, match="inference-only"):
+        trainer.resume(small)

@@ -99,10 +99,11 @@ def run(args: argparse.Namespace) -> int:
         budget = f"{args.max_steps} steps" if args.max_steps else f"{args.minutes:g} min"
         print(f"training the mini preset ({cfg.data.height}x{cfg.data.width}, batch {cfg.train.batch_size}) "
               f"for {budget} ...")
-        trainer.fit()
+        ours = {k: v for k, v in trainer.fit().items() if k != "step"}  # fit ends with a validation
         print(f"trained {trainer.step} steps in {trainer.wall_time:.0f} s")
         models, val_sets, device = trainer.models, trainer.val_sets, trainer.device
-    ours = validate(models, val_sets, cfg, device)
+    if args.checkpoint is not None:
+        ours = validate(models, val_sets, cfg, device)
     base = baselines(val_sets, cfg.data.ate_length)
     print()
     print("held-out miniature sequences (depth: Eigen crop, cap 80 m, median-scaled; ATE: 5-frame snippets)")

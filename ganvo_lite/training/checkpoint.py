@@ -30,7 +30,7 @@ from ..fileio import atomic_write
 FORMAT = "ganvo_lite.checkpoint/1"
 
 __all__ = ["FORMAT", "save_checkpoint", "load_checkpoint", "load_models", "check_state_dict",
-           "rng_state", "set_rng_state"]
+           "export_checkpoint", "rng_state", "set_rng_state"]
 
 
 def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
@@ -107,6 +107,20 @@ def load_models(path: str | os.PathLike, device: str | torch.device = "cpu", exp
         module.load_state_dict(state["models"][name])
         module.to(device).eval()
     return models, cfg
+
+
+def export_checkpoint(src: str | os.PathLike, dst: str | os.PathLike, dtype: torch.dtype = torch.float16) -> Path:
+    """Write an inference-only copy of a training checkpoint: weights cast to ``dtype``, no optimiser or
+    RNG state (a third of the size with float16; e.g. for committing). :func:`load_models` reads it as
+    usual (``load_state_dict`` casts the weights back to the networks' float32); it cannot be resumed.
+    """
+    state = load_checkpoint(src)
+    models = {name: {k: v.to(dtype) if v.is_floating_point() else v for k, v in sd.items()}
+              for name, sd in state["models"].items()}
+    keep = {k: state[k] for k in ("format", "config", "step", "epoch", "batch_in_epoch", "wall_time", "metrics")
+            if k in state}
+    return save_checkpoint(dst, {**keep, "models": models, "inference_only": True,
+                                 "weights_dtype": str(dtype).replace("torch.", "")})
 
 
 # --- RNG states as weights_only-safe values ---

@@ -35,11 +35,39 @@ def data_root(cfg: Config) -> Path:
     return Path(ensure_mini())
 
 
+def _cached_dataset_class():
+    from ..data.dataset import SnippetDataset
+
+    class CachedSnippetDataset(SnippetDataset):
+        """:class:`SnippetDataset` that keeps every decoded frame in memory after its first read.
+
+        Decoding three PNGs was most of an item's cost (~12 of ~15 ms at 128x416); the miniature
+        dataset's frames fit in ~130 MB. Cached arrays are read-only, so a later in-place change would
+        fail loudly instead of corrupting the cache. Items stay identical to the uncached dataset's.
+        """
+
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self._frames: dict[str, object] = {}
+
+        def _read_frame(self, path, s):
+            key = str(path)
+            img = self._frames.get(key)
+            if img is None:
+                img = super()._read_frame(path, s)
+                img.setflags(write=False)
+                self._frames[key] = img
+            return img
+
+    return CachedSnippetDataset
+
+
 def build_train_set(cfg: Config):
     from ..data.dataset import SnippetDataset
 
     root, d = data_root(cfg), cfg.data
-    return SnippetDataset.from_kitti_raw(root / "raw", root / d.train_split, snippet_length=d.snippet_length,
+    klass = _cached_dataset_class() if d.cache_frames else SnippetDataset
+    return klass.from_kitti_raw(root / "raw", root / d.train_split, snippet_length=d.snippet_length,
                                          size=(d.height, d.width), augment=d.augment, seed=cfg.train.seed,
                                          load_depth=False, load_poses=False)
 

@@ -217,6 +217,9 @@ class Trainer:
         if not path.is_file():
             return False
         state = load_checkpoint(path, map_location=self.device)
+        if state.get("inference_only"):
+            from ..errors import CheckpointError
+            raise CheckpointError(path, "is an inference-only export (no optimiser state); it cannot be resumed")
         stored = Config.from_dict(state["config"])
         if stored.to_dict()["model"] != self.cfg.to_dict()["model"]:
             from ..errors import CheckpointError

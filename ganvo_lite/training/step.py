@@ -22,7 +22,7 @@ from .. import losses
 from ..config import Config
 from ..errors import NonFiniteLossError
 
-__all__ = ["Optimisers", "make_optimisers", "forward_snippet", "train_step", "split_snippet"]
+__all__ = ["Optimisers", "make_optimisers", "learning_rates", "forward_snippet", "train_step", "split_snippet"]
 
 
 @dataclass
@@ -47,6 +47,19 @@ def make_optimisers(models: dict, cfg: Config) -> Optimisers:
         device_type = next(models["depth"].parameters()).device.type
         scalers = {"gen": torch.amp.GradScaler(device_type), "disc": torch.amp.GradScaler(device_type)}
     return Optimisers(gen=gen, disc=disc, scalers=scalers)
+
+
+def learning_rates(cfg: Config, step: int) -> tuple[float, float]:
+    """(E/G/pose lr, D lr) at ``step``: the configured values times ``lr_decay ** (step // lr_decay_every)``."""
+    t = cfg.train
+    factor = t.lr_decay ** (step // t.lr_decay_every) if t.lr_decay_every > 0 else 1.0
+    return t.lr * factor, t.lr_disc * factor
+
+
+def _set_lr(opt: torch.optim.Optimizer | None, lr: float) -> None:
+    if opt is not None:
+        for group in opt.param_groups:
+            group["lr"] = lr
 
 
 def split_snippet(imgs: torch.Tensor):
@@ -160,6 +173,9 @@ def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_es
     lc, tc = cfg.loss, cfg.train
     device = batch["imgs"].device
     use_gan = lc.gan and step >= lc.gan_start_step
+    lr_gen, lr_disc = learning_rates(cfg, step)
+    _set_lr(opts.gen, lr_gen)
+    _set_lr(opts.disc, lr_disc)
     for m in models.values():
         m.train()
     out = forward_snippet(models, batch, cfg, tc.amp)

@@ -4,10 +4,9 @@ Both follow the public protocols implemented in :mod:`ganvo_lite.evaluation` (Ei
 per-image median scaling; SfMLearner's 5-frame ATE with a least-squares scale). This module only runs
 the networks and hands their outputs to those functions.
 
-5-frame snippets from a 3-frame pose net: the net is applied to every 3-frame window of the sequence;
-the window centred at frame ``j`` gives ``T_{j->j+1}`` (and, for the first window, ``T_{1->0}``); the
-motions ``inv(P_j) P_{j+1} = inv(T_{j->j+1})`` are chained into each 5-frame snippet. A net trained on
-5-frame snippets is applied to the 5-frame snippets directly (the SfMLearner set-up).
+5-frame snippets from a 3-frame pose net: the net runs on every 3-frame window and the consecutive
+motions are chained into 5-frame snippets (``evaluation.snippets_for_ate``, the same rule as
+``python -m ganvo_lite evaluate``); a net trained on 5-frame snippets is evaluated on its own output.
 """
 from __future__ import annotations
 
@@ -38,36 +37,18 @@ def predict_snippet_poses(pose_net, images: torch.Tensor, device, train_length: 
                           snippet_length: int = ev.ATE_SNIPPET_LENGTH, batch_size: int = 16) -> np.ndarray:
     """Poses of every ``snippet_length``-frame snippet of a sequence, relative to its first frame.
 
-    images ``(M,3,H,W)`` -> ``(M-snippet_length+1, snippet_length, 4, 4)`` (input of ``sequence_ate``).
+    The net runs on every ``train_length``-frame window of ``images (M,3,H,W)``; its snippets are turned
+    into ATE snippets by :func:`ganvo_lite.evaluation.snippets_for_ate` (unchanged when the lengths
+    agree, chained consecutive motions otherwise). Returns ``(M-snippet_length+1, snippet_length, 4, 4)``.
     """
-    from ..geometry import invert_pose, pose_vec_to_mat
-
     pose_net.eval()
-    M, N = len(images), snippet_length
-    if train_length == N:  # the net sees the whole snippet
-        vecs = []
-        for k0 in range(0, M - N + 1, batch_size):
-            ks = range(k0, min(k0 + batch_size, M - N + 1))
-            snip = torch.stack([images[k:k + N] for k in ks]).to(device)  # (b,N,3,H,W)
-            vecs.append(pose_net(snip).float().cpu())
-        return ev.snippet_poses_from_vectors(torch.cat(vecs).double().numpy())
-    if train_length != 3:
-        raise ValueError(f"ATE over {N}-frame snippets needs a net trained on 3 or {N} frames, got {train_length}")
-    # window centred at j = 1..M-2 -> vectors [T_{j->j-1}, T_{j->j+1}]
+    L = train_length
     vecs = []
-    for j0 in range(1, M - 1, batch_size):
-        js = range(j0, min(j0 + batch_size, M - 1))
-        snip = torch.stack([images[j - 1:j + 2] for j in js]).to(device)  # (b,3,3,H,W)
-        vecs.append(pose_net(snip).float().cpu())
-    vecs = torch.cat(vecs).double()                                          # (M-2, 2, 6)
-    fwd = invert_pose(pose_vec_to_mat(vecs[:, 1]))                            # inv(T_{j->j+1}), j = 1..M-2
-    first = pose_vec_to_mat(vecs[:1, 0])                                     # T_{1->0} = inv(P_0) P_1
-    rel = torch.cat([first, fwd]).numpy()                                    # (M-1, 4, 4): rel[j] = inv(P_j) P_{j+1}
-    S = M - N + 1
-    Q = np.tile(np.eye(4), (S, N, 1, 1))
-    for i in range(1, N):
-        Q[:, i] = Q[:, i - 1] @ rel[i - 1:i - 1 + S]
-    return Q
+    for k0 in range(0, len(images) - L + 1, batch_size):
+        ks = range(k0, min(k0 + batch_size, len(images) - L + 1))
+        vecs.append(pose_net(torch.stack([images[k:k + L] for k in ks]).to(device)).float().cpu())
+    net_snippets = ev.snippet_poses_from_vectors(torch.cat(vecs).double().numpy())  # (M-L+1, L, 4, 4)
+    return ev.snippets_for_ate(net_snippets, snippet_length)
 
 
 def depth_metrics(depth_net, depth_set: dict, device) -> dict[str, float]:
