@@ -3,7 +3,9 @@
 Rows (batch 4, 3 x 128 x 416, float32, on ``ctx.device`` with the harness's thread count):
 
 - forward under ``torch.no_grad()`` (target on 2 CPU cores: <= 2.5 ms);
-- forward + backward to the depth map and the 6-vector pose (``pose_vec_to_mat`` inside, as in training);
+- forward with autograd recording (the training path: depth and pose require gradients);
+- forward + backward to the depth map and the 6-vector pose (``pose_vec_to_mat`` inside, as in training),
+  driven by a fixed upstream gradient so that no loss computation is timed;
 - the same forward built from the separate teaching steps ``depth_to_points`` -> ``project`` ->
   ``bilinear_sample`` (unfused), for comparison with the fused version.
 """
@@ -42,9 +44,14 @@ def run(ctx: BenchContext) -> list[dict]:
     depth_p = depth.clone().requires_grad_(True)
     vec_p = vec.clone().requires_grad_(True)
 
+    upstream = torch.rand(src.shape, generator=torch.Generator().manual_seed(1)).to(ctx.device)
+
+    def forward_autograd():
+        return geometry.inverse_warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
+
     def forward_backward():
-        warped, valid = geometry.inverse_warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
-        (warped * valid).sum().backward()
+        warped, _ = geometry.inverse_warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
+        torch.autograd.backward(warped, upstream)
         depth_p.grad = vec_p.grad = None
 
     def composed():
@@ -55,6 +62,7 @@ def run(ctx: BenchContext) -> list[dict]:
 
     return [
         {"name": f"inverse_warp forward {shape} no_grad", **time_call(forward, ctx)},
+        {"name": f"inverse_warp forward {shape} with autograd", **time_call(forward_autograd, ctx)},
         {"name": f"inverse_warp forward+backward {shape} (depth, pose)", **time_call(forward_backward, ctx)},
         {"name": f"unfused steps forward {shape} no_grad", **time_call(composed, ctx)},
     ]
