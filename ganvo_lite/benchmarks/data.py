@@ -11,7 +11,9 @@ row in frames/s), then one DataLoader pass (batch 8, the paper's) over all snipp
 - (full runs) SnippetDataset on the miniature dataset's raw drives as they are (128x416 PNGs).
 
 Rows are snippets/s (3-frame snippets), the median over ``ctx.repeats`` passes after one untimed pass
-(worker start-up is paid once: the loaders keep their workers). Data loading is CPU work, so ``--device``
+(worker start-up is paid once: the loaders keep their workers), and for 0 workers also the process CPU
+time per snippet (ms), which a busy shared machine distorts less than the wall-clock rate. Loading runs
+with one torch thread (what DataLoader workers get); the harness' thread count is restored at the end. Data loading is CPU work, so ``--device``
 does not change these numbers; on a GPU machine they say whether the loader keeps up with training.
 """
 from __future__ import annotations
@@ -84,28 +86,43 @@ def write_fixture(root: Path, n_frames: int, quick: bool) -> list[str]:
     return drives
 
 
-def _throughput(dataset, workers: int, repeats: int) -> float:
-    """Median snippets/s of full DataLoader passes (one untimed pass first)."""
+def _throughput(dataset, workers: int, repeats: int) -> tuple[float, float]:
+    """Median snippets/s of full DataLoader passes (one untimed pass first), and the median process CPU
+    time per snippet in ms (meaningful for ``workers=0`` only: workers' CPU time is not counted). CPU time
+    hardly depends on what else runs on the machine, wall time does."""
     from ..data.dataset import collate_snippets
 
     loader = DataLoader(dataset, batch_size=BATCH, shuffle=False, num_workers=workers,
                         collate_fn=collate_snippets, persistent_workers=workers > 0)
-    rates = []
+    rates, cpu = [], []
     for r in range(repeats + 1):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         n = 0
         for batch in loader:
             n += batch["imgs"].shape[0]
         if r > 0:
             rates.append(n / (time.perf_counter() - t0))
+            cpu.append(1e3 * (time.process_time() - c0) / n)
     del loader
-    return statistics.median(rates)
+    return statistics.median(rates), statistics.median(cpu)
+
+
+def _rows(name: str, dataset, workers: int, repeats: int) -> list[dict]:
+    rate, cpu_ms = _throughput(dataset, workers, repeats)
+    rows = [{"name": f"{name}, workers={workers}", "value": rate, "unit": "snippets/s"}]
+    if workers == 0:
+        rows.append({"name": f"  {name} CPU", "value": cpu_ms, "unit": "ms CPU/snippet"})
+    return rows
 
 
 def run(ctx: BenchContext) -> list[dict]:
     from ..data.dataset import SnippetDataset
     from ..prepare import PreparedSnippetDataset, prepare_kitti_raw
 
+    # one torch thread, as in DataLoader workers (PyTorch sets 1 there): the rows then measure the loading
+    # itself, not torch's intra-op threads competing for the cores (which made workers=0 up to 4x slower
+    # on a busy 2-core machine)
+    torch.set_num_threads(1)
     n_frames = 8 if ctx.quick else 60
     repeats = max(1, ctx.repeats if not ctx.quick else 1)
     worker_counts = (0, 2)
@@ -120,18 +137,15 @@ def run(ctx: BenchContext) -> list[dict]:
                      "value": summary.frames_written / seconds, "unit": "frames/s"})
         prepared = PreparedSnippetDataset(tmp / "prepared", "train", snippet_length=3)
         for w in worker_counts:
-            rows.append({"name": f"PreparedSnippetDataset 128x416, workers={w}",
-                         "value": _throughput(prepared, w, repeats), "unit": "snippets/s"})
+            rows += _rows("PreparedSnippetDataset 128x416", prepared, w, repeats)
         augmented = PreparedSnippetDataset(tmp / "prepared", "train", snippet_length=3, augment=True)
-        rows.append({"name": "PreparedSnippetDataset 128x416 + augment, workers=0",
-                     "value": _throughput(augmented, 0, repeats), "unit": "snippets/s"})
+        rows += _rows("PreparedSnippetDataset 128x416 + augment", augmented, 0, repeats)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             raw = SnippetDataset.from_kitti_raw(tmp / "raw", drives, snippet_length=3, size=(128, 416),
                                                 load_depth=False, load_poses=False)
         for w in worker_counts:
-            rows.append({"name": f"SnippetDataset raw {KITTI_HW[0]}x{KITTI_HW[1]} (resize), workers={w}",
-                         "value": _throughput(raw, w, repeats), "unit": "snippets/s"})
+            rows += _rows(f"SnippetDataset raw {KITTI_HW[0]}x{KITTI_HW[1]} (resize)", raw, w, repeats)
     if not ctx.quick:
         from ..data.splits import list_drives
         from ..data.synthetic import ensure_mini
@@ -142,7 +156,6 @@ def run(ctx: BenchContext) -> list[dict]:
             mini = SnippetDataset.from_kitti_raw(mini_raw, list_drives(mini_raw)[:2], snippet_length=3,
                                                  size=(128, 416), load_depth=False, load_poses=False)
         for w in worker_counts:
-            rows.append({"name": f"SnippetDataset raw mini 128x416, workers={w}",
-                         "value": _throughput(mini, w, repeats), "unit": "snippets/s"})
+            rows += _rows("SnippetDataset raw mini 128x416", mini, w, repeats)
     torch.set_num_threads(ctx.threads)  # DataLoader workers do not touch it; keep the harness setting
     return rows
