@@ -514,16 +514,20 @@ def bilinear_sample(img: torch.Tensor, pix: torch.Tensor) -> tuple[torch.Tensor,
 # the inverse warp
 # ----------------------------------------------------------------------------------------------
 def _valid_mask(xy: torch.Tensor, z: torch.Tensor, H: int, W: int) -> torch.Tensor:
-    """``(B, 2, N)`` grid_sample coordinates and ``(B, 1, N)`` depths -> ``(B, 1, N)`` bool: inside and in front.
+    """``(B, 2, N)`` grid_sample coordinates and ``(B, 1, N)`` depths -> ``(B, 1, N)`` float 0/1 validity.
 
-    ``|x_n| <= lim_x`` and ``|y_n| <= lim_y`` are tested as one comparison of ``max(|x_n|/lim_x, |y_n|/lim_y)``
-    (comparisons and bool ops are the slow elementwise kernels on the CPU). A separate function, so its
-    temporaries are freed before the sampling allocates its output.
+    Valid = inside (``|x_n| <= lim_x``, ``|y_n| <= lim_y``) and in front (``z >= MIN_DEPTH``). The three
+    tests are done as one: ``max(|x_n| / lim_x, |y_n| / lim_y, 2 - z / MIN_DEPTH) <= 1`` (the last term is
+    at most 1 exactly when ``z >= MIN_DEPTH``), because on the CPU comparisons, bool ops and bool-to-float
+    conversions are the slow elementwise kernels; this way there is a single comparison, done in place.
     """
     lim_x, lim_y = _inside_limits(H, W)
-    a = xy.abs()
-    inside = torch.maximum(a[:, 0:1].mul_(1.0 / lim_x), a[:, 1:2].mul_(1.0 / lim_y)) <= 1.0
-    return inside & (z >= MIN_DEPTH)
+    B, _, N = xy.shape
+    s = torch.empty(B, 3, N, dtype=xy.dtype, device=xy.device)
+    torch.abs(xy, out=s[:, :2])
+    s[:, :2].mul_(torch.tensor([1.0 / lim_x, 1.0 / lim_y], dtype=xy.dtype, device=xy.device).view(1, 2, 1))
+    torch.mul(z, -1.0 / MIN_DEPTH, out=s[:, 2:]).add_(2.0)
+    return s.amax(1, keepdim=True).le_(1.0)
 
 
 def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: torch.Tensor,
@@ -589,7 +593,7 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
     z = cam[:, 2:3]                                              # source-camera depth (N and K keep z)
     z_safe = z.clamp(min=MIN_DEPTH)
     xy = cam[:, :2].div_(z_safe) if in_place else cam[:, :2] / z_safe   # (B, 2, HW) grid_sample coords
-    valid = _valid_mask(xy.detach(), z.detach(), H, W)           # (B, 1, HW) bool
+    valid = _valid_mask(xy.detach(), z.detach(), H, W)           # (B, 1, HW) float 0/1
     # far-away positions (points behind the camera) are clamped: still fully outside, never huge
     xy = xy.clamp_(-2.0, 2.0) if in_place else xy.clamp(-2.0, 2.0)
     # grid_sample reads the (B, H, W, 2) grid through its strides: the permuted view needs no copy
