@@ -116,10 +116,13 @@ class Config:
             cfg.train.collapse_warmup = 400   # depth starts constant (spread ~0) and spreads within ~300 steps
             cfg.train.collapse_patience = 4   # 4 rows x 25 steps below the threshold
             cfg.train.threads = 2             # the course machines have 2 cores
-            # GAN term at a tenth of the paper's balance and after a warm-up of pure reconstruction: with
-            # beta = E[L_g]/E[L_d] from step 0 the adversarial gradient dominated and depth degraded
-            # (abs_rel 0.74 -> 2.1 over steps 250-500 in a measured run)
-            cfg.loss.beta_scale = 0.1
+            # The adversarial term is OFF in this CPU preset: measured on the miniature data at 1000 steps
+            # (notebook 05, ablation), held-out abs_rel was 0.190 without it, 0.202 with beta x0.02 and
+            # 0.230 with beta x0.1 (both from step 300), and with the paper's full beta from step 0 depth
+            # degraded (0.74 -> 2.1 over steps 250-500). The GANVO objective is one switch away:
+            # --set loss.gan=true uses the values below (the best measured GAN variant).
+            cfg.loss.gan = False
+            cfg.loss.beta_scale = 0.02
             cfg.loss.gan_start_step = 300
             cfg.loss.smoothness_weight = 1e-3  # edge-aware smoothness: 0.24 vs 0.28 abs_rel at 600 steps
             cfg.data.cache_frames = True      # the whole miniature dataset fits in memory
