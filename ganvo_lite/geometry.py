@@ -584,7 +584,7 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
     m = NK @ T[:, :3, 3:]                                        # (B, 3, 1)
     grid_h = _pixel_grid_flat(H, W, dtype, device).expand(B, 3, H * W)  # (B, 3, HW) [u; v; 1], no copy
     # Without autograd the temporaries are updated in place: fewer fresh multi-MB buffers, which on the
-    # CPU avoids most of the page faults that otherwise cost as much as the arithmetic.
+    # CPU also avoids most of the page faults that such buffers cost (hundreds per call, measured).
     in_place = not (torch.is_grad_enabled() and (tgt_depth.requires_grad or M.requires_grad or m.requires_grad))
     depth_flat = tgt_depth.reshape(B, 1, H * W)
     # points in the source camera, already scaled for grid_sample: depth * (M @ p) + m
