@@ -18,7 +18,7 @@ SCRIPT = textwrap.dedent("""
     root, out = sys.argv[1], sys.argv[2]
     cfg = apply_overrides(Config.preset("mini"), [
         "data.height=32", "data.width=96", "train.batch_size=2", "train.val_every=0", "train.threads=1",
-        "train.log_every=1", "train.ckpt_every=100"])
+        "train.log_every=1", "train.ckpt_every=100", "loss.gan=true", "loss.gan_start_step=0"])
     cfg.data.root = root
     trainer = Trainer(cfg, out, quiet=True)
     assert trainer.world == 2 and trainer.distributed

@@ -18,7 +18,8 @@ from ganvo_lite.training import (DepthCollapseError, ResumableSampler, Trainer, 
 REPO = Path(__file__).resolve().parents[1]
 #: a tiny run: mini networks at 32x96, batch 2, one thread (each step ~0.1 s; robust to a busy machine)
 TINY = ["data.height=32", "data.width=96", "train.batch_size=2", "train.val_every=0", "train.log_every=1",
-        "train.threads=1", "data.augment=true"]
+        "train.threads=1", "data.augment=true",
+        "loss.gan=true", "loss.gan_start_step=2"]   # the full GANVO step (D update + adversarial term) from step 2
 
 
 def tiny_config(root, **train) -> Config:
