@@ -7,7 +7,9 @@ inference at 128x416, batch 1, eval mode, ``torch.no_grad()``: depth (E + G) on 
 On a CPU each timing also gets a row with the *CPU time* of the call on one thread (median of
 ``time.thread_time`` differences): on a shared machine wall times with 2 threads swing by 10x with the
 other load (each parallel region waits for its slowest, preempted thread), while single-thread CPU time
-stays within a few percent; 2-thread wall time is typically CPU time / 1.6-1.9 on a quiet machine.
+stays within a few percent. On a quiet machine the 2-thread wall time is the CPU time divided by the
+parallel speed-up (1.3-1.6x measured on this 2-core machine at a lightly loaded moment, more for the
+wider layers).
 
 For scale, a last row times a DispNetS-like depth network (the SfMLearner layout: seven stages of two
 convolutions, kernels 7-5-3, widths 32-64-128-256-512-512-512, a transposed-conv + 3x3 decoder with
