@@ -32,7 +32,6 @@ __all__ = [
     "ssim_dissimilarity",
     "photometric_error",
     "view_reconstruction_loss",
-    "multiscale_view_reconstruction_loss",
     "smoothness_loss",
     "discriminator_loss",
     "generator_adversarial_loss",
@@ -137,26 +136,6 @@ def view_reconstruction_loss(
     any_valid = (torch.stack(masks).amax(0) > 0).to(target.dtype)
     best = torch.where(any_valid > 0, best, torch.zeros_like(best))
     return (best * any_valid).sum() / any_valid.sum().clamp(min=1)
-
-
-def multiscale_view_reconstruction_loss(warp_fn, target: torch.Tensor, sources: Sequence[torch.Tensor],
-                                        depths: Sequence[torch.Tensor], **kwargs) -> torch.Tensor:
-    """L_g averaged over the depth net's output scales (monodepth2-style full-resolution reprojection).
-
-    Each depth map ``(B,1,H/2^s,W/2^s)`` is upsampled bilinearly to the target's ``(H,W)`` and the warp is
-    done at full resolution, so every scale is judged on the same pixels (no aliasing of low-res images).
-    ``warp_fn(source, depth_full, source_index) -> (warped, valid)`` does the geometry (pose and K bound
-    by the caller); other keyword arguments go to :func:`view_reconstruction_loss`.
-    """
-    H, W = target.shape[-2:]
-    total = target.new_zeros(())
-    for depth in depths:
-        if depth.shape[-2:] != (H, W):
-            depth = F.interpolate(depth, size=(H, W), mode="bilinear", align_corners=False)
-        pairs = [warp_fn(src, depth, i) for i, src in enumerate(sources)]
-        total = total + view_reconstruction_loss(target, [p[0] for p in pairs], [p[1] for p in pairs],
-                                                 sources=sources, **kwargs)
-    return total / len(depths)
 
 
 def smoothness_loss(depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:

@@ -88,19 +88,6 @@ def test_view_reconstruction_gradient_reaches_warped_image():
     assert torch.autograd.gradcheck(lambda w: losses.view_reconstruction_loss(target, [w], [valid]), (warped,))
 
 
-def test_multiscale_upsamples_every_depth_to_full_resolution():
-    target = torch.rand(1, 3, 8, 8)
-    seen = []
-
-    def warp_fn(src, depth, i):
-        seen.append(tuple(depth.shape))
-        return src, torch.ones(1, 1, 8, 8)
-
-    out = losses.multiscale_view_reconstruction_loss(warp_fn, target, [target],
-                                                     [torch.ones(1, 1, 8, 8), torch.ones(1, 1, 4, 4)])
-    assert seen == [(1, 1, 8, 8), (1, 1, 8, 8)] and out.item() == 0.0
-
-
 def test_shape_errors_name_the_argument():
     with pytest.raises(ValueError, match="warped"):
         losses.photometric_error(torch.rand(1, 3, 4, 4), torch.rand(1, 3, 4, 5))

@@ -210,7 +210,7 @@ def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_es
             beta = lc.beta_scale * beta_est.update(out["l_g"].item(), l_adv.item())
         else:
             beta = float(lc.beta)
-        total = total + beta * l_adv
+        total = losses.final_loss(total, l_adv, beta)  # eq. 5
         log["l_adv"] = l_adv
         log["beta"] = torch.tensor(beta)
     log["loss"] = total
