@@ -78,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
         print("miniature dataset:", ensure_mini())
     if args.checkpoint is not None:
         models, cfg = load_models(args.checkpoint, "cpu")
-        if args.data is not None:
-            cfg.data.root = str(args.data)
+        cfg.data.root = "" if args.data is None else str(args.data)  # not the training machine's folder
         from ..training.data import build_val_sets
 
         val_sets, device = build_val_sets(cfg), "cpu"
