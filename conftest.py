@@ -7,7 +7,6 @@
 import os
 
 os.environ.setdefault("GANVO_MINI", "1")
-os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
 

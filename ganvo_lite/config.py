@@ -71,6 +71,7 @@ class DataConfig:
     """Where snippets come from and how they are shaped."""
 
     root: str = ""                    # dataset root with raw/, odometry/, splits/ ("" = the miniature dataset)
+    val_root: str = ""                # root of the validation data when root is a prepared folder ("" = root)
     train_split: str = "splits/eigen_train_files.txt"  # raw-drive frame list used for training (under root)
     depth_split: str = "splits/eigen_test_files.txt"   # held-out frames with GT depth for abs_rel
     pose_sequences: list[str] = field(default_factory=lambda: ["09", "10"])  # held-out odometry sequences (ATE)

@@ -384,3 +384,20 @@ def test_parallel_workers_give_the_same_output(raw_root, tmp_path):
     with pytest.raises(DataFormatError) as err:
         prep.prepare_kitti_raw(root, tmp_path / "t2", "eigen", progress=False, options=prep.PrepareOptions(workers=3))
     assert err.value.path == str(bad)
+
+
+def test_train_command_reads_a_prepared_folder(raw_root, tmp_path):
+    """`train --data PREPARED` trains on the prepared snippets (issue 7: one train command for all data)."""
+    from ganvo_lite.__main__ import main
+    from ganvo_lite.training import load_checkpoint
+
+    root, _ = raw_root
+    out = tmp_path / "prepared"
+    prep.prepare_kitti_raw(root, out, "eigen", val_fraction=0.0, progress=False)
+    run = tmp_path / "run"
+    assert main(["train", "--preset", "mini", "--data", str(out), "--out", str(run), "--max-steps", "2",
+                 "--val-every", "0", "--log-every", "1", "--quiet"]) == 0
+    ckpt = load_checkpoint(run / "checkpoint.pt")
+    assert ckpt["step"] == 2
+    rows = (run / "log.csv").read_text().splitlines()
+    assert len(rows) >= 3 and "nan" not in rows[-1].lower()

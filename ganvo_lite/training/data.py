@@ -7,7 +7,9 @@ Expected layout under the root (the miniature dataset's, ``python -m ganvo_lite 
     splits/eigen_{train,val,test}_files.txt   Eigen-style frame lists
 
 * training: snippets around the frames of ``cfg.data.train_split`` (test drives never appear there),
-  resized to ``(height, width)``, augmented;
+  resized to ``(height, width)``, augmented; or, when ``cfg.data.root`` is a folder written by
+  ``python -m ganvo_lite prepare`` (it has ``prepared.json``), the snippets of its ``train.txt``
+  (:class:`ganvo_lite.prepare.PreparedSnippetDataset`); validation then reads ``cfg.data.val_root``;
 * validation, depth: the frames of ``cfg.data.depth_split`` with ground-truth depth at full size:
   ``{"images": (M,3,h,w) tensor at the training size, "gt": list of (H0,W0) arrays}``;
 * validation, pose: the held-out odometry sequences ``cfg.data.pose_sequences`` as whole sequences:
@@ -23,7 +25,7 @@ import torch
 
 from ..config import Config
 
-__all__ = ["data_root", "build_train_set", "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
+__all__ = ["data_root", "val_data_root", "build_train_set", "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
 
 
 def data_root(cfg: Config) -> Path:
@@ -33,6 +35,19 @@ def data_root(cfg: Config) -> Path:
     from ..data.synthetic import ensure_mini
 
     return Path(ensure_mini())
+
+
+def val_data_root(cfg: Config) -> Path:
+    """Root of the held-out data: ``cfg.data.val_root`` when set, else :func:`data_root`."""
+    if cfg.data.val_root:
+        return Path(cfg.data.val_root)
+    root = data_root(cfg)
+    from ..prepare import is_prepared
+
+    if is_prepared(root):
+        raise ValueError(f"{root} is a prepared folder (training snippets only): set data.val_root to a root "
+                         "with raw/, odometry/ and splits/ for validation (e.g. --set data.val_root=...)")
+    return root
 
 
 def _cached_dataset_class():
@@ -65,7 +80,12 @@ def _cached_dataset_class():
 def build_train_set(cfg: Config):
     from ..data.dataset import SnippetDataset
 
+    from ..prepare import PreparedSnippetDataset, is_prepared
+
     root, d = data_root(cfg), cfg.data
+    if is_prepared(root):
+        return PreparedSnippetDataset(root, "train", snippet_length=d.snippet_length, size=(d.height, d.width),
+                                      augment=d.augment, seed=cfg.train.seed, load_poses=False)
     klass = _cached_dataset_class() if d.cache_frames else SnippetDataset
     return klass.from_kitti_raw(root / "raw", root / d.train_split, snippet_length=d.snippet_length,
                                          size=(d.height, d.width), augment=d.augment, seed=cfg.train.seed,
@@ -82,7 +102,7 @@ def _subsample(n: int, cap: int) -> list[int]:
 def build_depth_val_set(cfg: Config) -> dict:
     from ..data.dataset import SnippetDataset
 
-    root, d = data_root(cfg), cfg.data
+    root, d = val_data_root(cfg), cfg.data
     ds = SnippetDataset.from_kitti_raw(root / "raw", root / d.depth_split, snippet_length=1,
                                        size=(d.height, d.width), load_depth=True, load_poses=False)
     items = [ds[i] for i in _subsample(len(ds), d.val_max_frames)]
@@ -94,7 +114,7 @@ def build_depth_val_set(cfg: Config) -> dict:
 def build_pose_val_set(cfg: Config) -> list[dict]:
     from ..data.dataset import SnippetDataset
 
-    root, d = data_root(cfg), cfg.data
+    root, d = val_data_root(cfg), cfg.data
     out = []
     for name in d.pose_sequences:
         ds = SnippetDataset.from_kitti_odometry(root / "odometry", [name], snippet_length=1,
