@@ -57,7 +57,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from .data.dataset import Snippet, SnippetDataset, read_static_frames, resize_with_intrinsics
+from .data.dataset import Snippet, SnippetDataset, read_static_frames, resize_with_intrinsics, speeds_from_poses
 from .errors import DataFormatError
 from .fileio import atomic_write, read_png, write_png
 
@@ -652,15 +652,6 @@ def parse_sequences(spec: str | Iterable) -> list[str]:
     return list(dict.fromkeys(out))
 
 
-def _odometry_speeds(poses: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """``(N,)`` m/s: camera displacement to the next frame over the time step (the previous for the last)."""
-    pos = poses[:, :3, 3]
-    if len(pos) < 2:
-        return np.zeros(len(pos))
-    step = np.linalg.norm(np.diff(pos, axis=0), axis=1) / np.maximum(np.diff(times), 1e-9)
-    return np.append(step, step[-1])
-
-
 def _odometry_unit(root: Path, seq: str, static: set) -> _Unit:
     from .data.odometry import OdometrySequence
 
@@ -671,7 +662,7 @@ def _odometry_unit(root: Path, seq: str, static: set) -> _Unit:
         folder=s.name, name=s.name, source=s.path, frames=list(s.frames),
         image_paths=[s.image_path(i) for i in range(len(s))], K=s.K,
         poses=(lambda: s.poses(camera=2)) if has_poses else None,
-        speeds=(lambda: _odometry_speeds(s.poses(camera=2), s.times())) if has_poses else None,
+        speeds=(lambda: speeds_from_poses(s.poses(camera=2), s.times())) if has_poses else None,
         static_names={f for (q, f) in static if q == s.name})
 
 

@@ -35,7 +35,7 @@ from torch.utils.data import Dataset
 from ..errors import DataFormatError
 from ..fileio import read_png
 
-__all__ = ["Snippet", "SnippetDataset", "snippet_windows", "resize_with_intrinsics", "scale_crop",
+__all__ = ["Snippet", "SnippetDataset", "speeds_from_poses", "snippet_windows", "resize_with_intrinsics", "scale_crop",
            "photometric_jitter", "read_static_frames", "collate_snippets"]
 
 
@@ -399,7 +399,7 @@ class SnippetDataset(Dataset):
             if min_speed is not None:
                 if poses is None:
                     raise DataFormatError(seq.poses_path, "min_speed needs ground-truth poses, file not found")
-                keep &= _speeds_from_poses(poses, seq.times()) >= min_speed
+                keep &= speeds_from_poses(poses, seq.times()) >= min_speed
             if keep.sum() < snippet_length:
                 warnings.warn(f"{seq.path}: only {keep.sum()} moving frames, fewer than {snippet_length}; skipped")
                 continue
@@ -443,7 +443,7 @@ def _looks_like_drive(x) -> bool:
         return False
 
 
-def _speeds_from_poses(poses: np.ndarray, times: np.ndarray) -> np.ndarray:
+def speeds_from_poses(poses: np.ndarray, times: np.ndarray) -> np.ndarray:
     """``(N,)`` m/s: distance to the next frame over the time step (previous frame for the last)."""
     pos = poses[:, :3, 3]
     if len(pos) < 2:
