@@ -245,3 +245,28 @@ def test_export_checkpoint_is_small_loadable_and_not_resumable(tmp_path):
     trainer = Trainer(trainer_cfg, tmp_path / "run", train_set=list(range(8)), val_sets={}, quiet=True)
     with pytest.raises(CheckpointError, match="inference-only"):
         trainer.resume(small)
+
+
+def test_kitti_preset_trains_a_few_steps_and_evaluate_reads_it(tmp_path, mini_root):
+    """Issue 7: the paper's preset (128x416, batch 8, GAN on) runs on the CPU, gives finite losses, and its
+    checkpoint is read by `evaluate`."""
+    import json
+    import math
+
+    from ganvo_lite.__main__ import main
+
+    run = tmp_path / "run"
+    assert main(["train", "--preset", "kitti", "--data", str(mini_root), "--out", str(run), "--max-steps", "2",
+                 "--val-every", "0", "--log-every", "1", "--quiet"]) == 0
+    header, *rows = (run / "log.csv").read_text().splitlines()
+    cols = header.split(",")
+    assert len(rows) == 2
+    for row in rows:
+        values = dict(zip(cols, row.split(",")))
+        assert math.isfinite(float(values["loss"])), row
+    out = tmp_path / "eval"
+    assert main(["evaluate", "--checkpoint", str(run / "checkpoint.pt"), "--data", str(mini_root), "--task", "depth",
+                 "--max-frames", "4", "--out", str(out), "--no-figures", "--device", "cpu"]) == 0
+    depth = json.loads((out / "depth_results.json").read_text())
+    assert depth["num_images"] == 4
+    assert all(math.isfinite(v) for v in depth["metrics"].values()), depth["metrics"]
