@@ -679,10 +679,9 @@ def quaternion_to_matrix(q) -> np.ndarray:
 
 def write_kitti_trajectory(path: str | os.PathLike, poses) -> None:
     """Write ``(M, 4, 4)`` poses as KITTI odometry lines: the 3x4 ``[R|t]`` row-major, 12 numbers a line."""
-    P = _poses(poses, "poses")
-    with atomic_write(path, "w") as f:
-        for T in P:
-            f.write(" ".join(f"{v:.9e}" for v in T[:3].ravel()) + "\n")
+    from .data.odometry import write_poses  # the one KITTI pose-file writer
+
+    write_poses(path, _poses(poses, "poses"))
 
 
 def read_kitti_trajectory(path: str | os.PathLike) -> np.ndarray:
