@@ -59,7 +59,8 @@ MIN_DEPTH = 1e-3
 
 #: A projected pixel counts as inside the image when all four bilinear neighbours are real pixels,
 #: i.e. ``0 <= u <= W-1`` and ``0 <= v <= H-1``, widened by this many pixels so that rounding in
-#: float32 does not mark the border pixels of an identity warp invalid.
+#: float32 does not mark the border pixels of an identity warp invalid (:func:`bilinear_sample`
+#: widens both axes by exactly this; :func:`inverse_warp` the longer one, the shorter one by less).
 INSIDE_TOLERANCE_PX = 1e-3
 
 ROTATIONS = ("euler", "axis_angle")
@@ -135,14 +136,6 @@ def pixel_grid(H: int, W: int, dtype: torch.dtype = torch.float32,
     v, u = torch.meshgrid(torch.arange(H, dtype=dtype, device=device),
                           torch.arange(W, dtype=dtype, device=device), indexing="ij")
     return torch.stack([u, v, torch.ones_like(u)], dim=0)
-
-
-@functools.lru_cache(maxsize=32)
-def _pixel_grid_flat(H: int, W: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    """Cached ``(1, 3, H*W)`` homogeneous pixel grid for :func:`inverse_warp` (never modified in place)."""
-    # a grid first built under torch.inference_mode() must still be usable by later autograd calls
-    with torch.inference_mode(False):
-        return pixel_grid(H, W, dtype, device).reshape(1, 3, H * W)
 
 
 def depth_to_points(depth: torch.Tensor, K_inv: torch.Tensor) -> torch.Tensor:
@@ -513,21 +506,49 @@ def bilinear_sample(img: torch.Tensor, pix: torch.Tensor) -> tuple[torch.Tensor,
 # ----------------------------------------------------------------------------------------------
 # the inverse warp
 # ----------------------------------------------------------------------------------------------
-def _valid_mask(xy: torch.Tensor, z: torch.Tensor, H: int, W: int) -> torch.Tensor:
-    """``(B, 2, N)`` grid_sample coordinates and ``(B, 1, N)`` depths -> ``(B, 1, N)`` float 0/1 validity.
+@functools.lru_cache(maxsize=32)
+def _warp_constants(H: int, W: int, dtype: torch.dtype, device: torch.device
+                    ) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """Per-size constants of :func:`inverse_warp`: ``N (3, 3)``, ``G (3, W + H)`` and ``thr``.
 
-    Valid = inside (``|x_n| <= lim_x``, ``|y_n| <= lim_y``) and in front (``z >= MIN_DEPTH``). The three
-    tests are done as one: ``max(|x_n| / lim_x, |y_n| / lim_y, 2 - z / MIN_DEPTH) <= 1`` (the last term is
-    at most 1 exactly when ``z >= MIN_DEPTH``), because on the CPU comparisons, bool ops and bool-to-float
-    conversions are the slow elementwise kernels; this way there is a single comparison, done in place.
+    ``N`` maps homogeneous pixel coordinates to ``grid_sample``'s ``align_corners=True`` coordinates,
+    ``x = 2u / (W-1) - 1`` (so ``0 <= u <= W-1`` is exactly ``|x| <= 1``; likewise ``y``), all three rows
+    scaled by ``c = 1 / (2 MIN_DEPTH thr)`` (a common factor: it cancels in ``x / z``). The scaled depth
+    ``z' = c z`` then satisfies ``z >= MIN_DEPTH`` exactly when ``0 <= 1/z' <= 2 thr``, so one
+    ``max(|x|, |y|, |1/z' - thr|) <= thr`` tests inside and in front together. ``thr = 1 + 2 tol / (n-1)``
+    for the longer side ``n`` widens the image by ``tol = INSIDE_TOLERANCE_PX`` pixels along it (and by
+    less along the shorter side). A 1-pixel axis uses ``x = u thr / tol`` (inside is ``|u| <= tol``).
+
+    ``G`` holds ``[u; 0; 0]`` for the ``W`` columns and ``[0; v; 1]`` for the ``H`` rows, so that one
+    small product ``M @ G`` gives the two factors of ``M @ [u, v, 1]^T = M[:, 0] u + (M[:, 1] v + M[:, 2])``,
+    whose outer sum is the projection of every pixel.
     """
-    lim_x, lim_y = _inside_limits(H, W)
-    B, _, N = xy.shape
-    s = torch.empty(B, 3, N, dtype=xy.dtype, device=xy.device)
-    torch.abs(xy, out=s[:, :2])
-    s[:, :2].mul_(torch.tensor([1.0 / lim_x, 1.0 / lim_y], dtype=xy.dtype, device=xy.device).view(1, 2, 1))
-    torch.mul(z, -1.0 / MIN_DEPTH, out=s[:, 2:]).add_(2.0)
-    return s.amax(1, keepdim=True).le_(1.0)
+    tol = INSIDE_TOLERANCE_PX
+    thr = 1.0 + 2.0 * tol / max(max(H, W) - 1, 1)
+
+    def axis(n: int) -> tuple[float, float]:
+        return (2.0 / (n - 1), -1.0) if n > 1 else (thr / tol, 0.0)
+
+    (sx, ox), (sy, oy) = axis(W), axis(H)
+    c = 1.0 / (2.0 * MIN_DEPTH * thr)
+    with torch.inference_mode(False):  # constants first built under inference_mode must serve autograd later
+        N = c * torch.tensor([[sx, 0.0, ox], [0.0, sy, oy], [0.0, 0.0, 1.0]], dtype=torch.float64)
+        G = torch.zeros(3, W + H, dtype=torch.float64)
+        G[0, :W] = torch.arange(W, dtype=torch.float64)
+        G[1, W:] = torch.arange(H, dtype=torch.float64)
+        G[2, W:] = 1.0
+        return N.to(dtype=dtype, device=device), G.to(dtype=dtype, device=device), thr
+
+
+def _valid_from_scaled(s: torch.Tensor, thr: float) -> torch.Tensor:
+    """Validity of :func:`inverse_warp` from ``s = [x, y, 1/z'] (B, 3, H, W)`` in its scaled coordinates.
+
+    ``s`` is overwritten (it is the warp's own buffer when no gradient is needed). Returns ``(B, 1, H, W)``
+    float 0/1. On the CPU comparisons, bool ops and bool-to-float conversions are the slow elementwise
+    kernels, so the three tests are a single ``amax`` and one in-place comparison (NaN compares false).
+    """
+    s[:, 2:].sub_(thr)
+    return s.abs_().amax(1, keepdim=True).le_(thr)
 
 
 def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: torch.Tensor,
@@ -536,10 +557,11 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
 
     For every target pixel ``p_t``: ``p_s ~ K T_{t->s} D_t(p_t) K^-1 p_t`` (paper eq. 2) and
     ``warped(p_t) = I_s(p_s)`` by bilinear interpolation of the 4 neighbours (eq. 3).
-    Same result as ``bilinear_sample(src_img, project(depth_to_points(tgt_depth, K_inv), K, T)[0])``,
-    but faster: ``K R K^-1``, ``K t`` and the pixel-to-grid_sample scaling are fused into one 3x3
-    matrix ``M`` and one 3-vector ``m`` per batch item before touching the ``H*W`` points, so the
-    per-pixel work is ``M @ [u, v, 1] * depth + m``, one division and the sampling.
+    Same result as ``bilinear_sample(src_img, project(depth_to_points(tgt_depth, K_inv), K, T)[0])``
+    (up to rounding), but faster: ``K R K^-1``, ``K t`` and the pixel-to-grid_sample scaling are fused
+    into one 3x3 matrix ``M`` and one 3-vector ``m`` per batch item, and ``M @ [u, v, 1]`` is the outer
+    sum of a per-column and a per-row vector, so the per-pixel work is one addition, ``(.) * depth + m``,
+    one division, the sampling and a fused validity test (see ``_warp_constants``).
 
     Args:
         src_img: ``(B, C, H, W)`` source image.
@@ -551,7 +573,8 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
     Returns:
         ``warped (B, C, H, W)``: the source resampled into the target view (zero padding outside);
         ``valid (B, 1, H, W)`` float 0/1: 1 where ``p_s`` is inside the source image (all four
-        neighbours real) and the point is in front of the source camera (``z >= MIN_DEPTH``).
+        neighbours real, up to :data:`INSIDE_TOLERANCE_PX`) and the point is in front of the source
+        camera (``z >= MIN_DEPTH``).
         Values of ``warped`` where ``valid == 0`` are not meaningful; mask them in losses.
         ``K`` and ``T_tgt_to_src`` are cast to ``tgt_depth``'s dtype and device.
 
@@ -572,35 +595,44 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
                          f"got {tuple(tgt_depth.shape)}")
     T = _check_pose("T_tgt_to_src", T_tgt_to_src, B, tgt_depth)
     K = _check_intrinsics("K", K, B, tgt_depth)
-    K_inv = torch.linalg.inv(K) if K_inv is None else _check_intrinsics("K_inv", K_inv, B, tgt_depth)
 
-    dtype, device = tgt_depth.dtype, tgt_depth.device
-    # N maps homogeneous pixel coordinates to grid_sample's (align_corners=False): x_n = (2u + 1)/W - 1
-    N = torch.tensor([[2.0 / W, 0.0, 1.0 / W - 1.0],
-                      [0.0, 2.0 / H, 1.0 / H - 1.0],
-                      [0.0, 0.0, 1.0]], dtype=dtype, device=device)
-    NK = N @ K                                                   # (B or 1, 3, 3)
-    M = NK @ T[:, :3, :3] @ K_inv                                # (B, 3, 3)
-    m = NK @ T[:, :3, 3:]                                        # (B, 3, 1)
-    grid_h = _pixel_grid_flat(H, W, dtype, device).expand(B, 3, H * W)  # (B, 3, HW) [u; v; 1], no copy
+    N, G, thr = _warp_constants(H, W, tgt_depth.dtype, tgt_depth.device)
+    P = torch.matmul(N, K) @ T[:, :3, :]                         # (B, 3, 4) = [N K R | N K t]
+    if K_inv is None:                                            # (B, 3, 3) M = N K R K^-1:
+        M = torch.linalg.solve(K, P[:, :, :3], left=False)       # one LU solve, no separate inverse
+    else:
+        M = P[:, :, :3] @ _check_intrinsics("K_inv", K_inv, B, tgt_depth)
+    m = P[:, :, 3:].unsqueeze(3)                                 # (B, 3, 1, 1) = N K t
+    lines = torch.matmul(M, G)                                   # (B, 3, W + H)
+    per_col = lines[:, :, :W].unsqueeze(2)                       # (B, 3, 1, W): M[:, 0] u
+    per_row = lines[:, :, W:].unsqueeze(3)                       # (B, 3, H, 1): M[:, 1] v + M[:, 2]
     # Without autograd the temporaries are updated in place: fewer fresh multi-MB buffers, which on the
-    # CPU also avoids most of the page faults that such buffers cost (hundreds per call, measured).
-    in_place = not (torch.is_grad_enabled() and (tgt_depth.requires_grad or M.requires_grad or m.requires_grad))
-    depth_flat = tgt_depth.reshape(B, 1, H * W)
-    # points in the source camera, already scaled for grid_sample: depth * (M @ p) + m
-    cam = torch.bmm(M, grid_h)                                   # (B, 3, HW)
-    cam = cam.mul_(depth_flat).add_(m) if in_place else torch.addcmul(m, cam, depth_flat)
-    z = cam[:, 2:3]                                              # source-camera depth (N and K keep z)
-    z_safe = z.clamp(min=MIN_DEPTH)
-    xy = cam[:, :2].div_(z_safe) if in_place else cam[:, :2] / z_safe   # (B, 2, HW) grid_sample coords
-    valid = _valid_mask(xy.detach(), z.detach(), H, W)           # (B, 1, HW) float 0/1
-    # far-away positions (points behind the camera) are clamped: still fully outside, never huge
-    xy = xy.clamp_(-2.0, 2.0) if in_place else xy.clamp(-2.0, 2.0)
+    # CPU also avoids the page faults that such buffers cost (about 130 per call, measured).
+    in_place = not (torch.is_grad_enabled()
+                    and (tgt_depth.requires_grad or P.requires_grad or src_img.requires_grad))
+    # points in the source camera in scaled grid_sample coordinates: depth * (M @ p) + m
+    if in_place:
+        cam = torch.add(per_col, per_row)                        # (B, 3, H, W)
+        cam = torch.addcmul(m, cam, tgt_depth, out=cam)
+    else:
+        cam = torch.addcmul(m, per_col + per_row, tgt_depth)
+    # 1 / z' per pixel, clamped to +-L (L beyond the valid range [0, 2 thr]): finite for every z, exact
+    # where z >= MIN_DEPTH, still invalid where it was clamped
+    L = 2.0 * thr + 1.0
+    if in_place:
+        r = cam[:, 2:].reciprocal_().clamp_(-L, L)              # (B, 1, H, W), a view into cam
+        xy = cam[:, :2].mul_(r).clamp_(-2.0, 2.0)                # (B, 2, H, W), a view into cam
+    else:
+        r = cam[:, 2:].reciprocal().clamp(-L, L)
+        xy = (cam[:, :2] * r).clamp(-2.0, 2.0)
+    # (the clamp to +-2 keeps far-away positions fully outside but never huge)
     # grid_sample reads the (B, H, W, 2) grid through its strides: the permuted view needs no copy
-    grid = xy.reshape(B, 2, H, W).permute(0, 2, 3, 1)
-    warped = F.grid_sample(src_img, grid.to(src_img.dtype), mode="bilinear", padding_mode="zeros",
-                           align_corners=False)
-    return warped, valid.reshape(B, 1, H, W).to(src_img.dtype)
+    warped = F.grid_sample(src_img, xy.permute(0, 2, 3, 1).to(src_img.dtype), mode="bilinear",
+                           padding_mode="zeros", align_corners=True)
+    with torch.no_grad():
+        # after the sampling, so that the in-place path may overwrite cam (the grid) here
+        valid = _valid_from_scaled(cam if in_place else torch.cat([xy, r], 1), thr)
+    return warped, valid.to(src_img.dtype)
 
 
 # ----------------------------------------------------------------------------------------------
