@@ -1,7 +1,8 @@
 """Command line: ``python -m ganvo_lite <command> [options]`` (``--help`` on each command).
 
 Each command lives in ``ganvo_lite/commands/<name>.py`` and provides ``add_arguments(parser)`` and
-``run(args) -> int``. Commands are imported only when used, so ``--help`` stays fast.
+``run(args) -> int``. Commands are imported only when used, so ``--help`` stays fast. Before a command
+runs, :func:`ganvo_lite.runtime.tune_cpu_allocator` fixes glibc's malloc thresholds (``args.malloc_tuned``).
 """
 from __future__ import annotations
 
@@ -38,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     command = command if command in COMMANDS else None
     args = build_parser(command).parse_args(argv)
+    from .runtime import tune_cpu_allocator
+    args.malloc_tuned = tune_cpu_allocator()
     return int(importlib.import_module(COMMANDS[args.command][0]).run(args) or 0)
 
 

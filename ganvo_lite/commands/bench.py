@@ -45,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
         "torch": torch.__version__,
         "threads": args.threads,
         "repeats": args.repeats,
+        # glibc malloc thresholds fixed by the command line (ganvo_lite.runtime); False: library defaults
+        "malloc_tuned": bool(getattr(args, "malloc_tuned", False)),
         "rows": rows,
     }
     text = json.dumps(report, indent=2)

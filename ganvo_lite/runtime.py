@@ -1,0 +1,45 @@
+"""Process-level settings for the command line (``python -m ganvo_lite ...``).
+
+CPU tensors of a few MB are allocated with glibc's ``malloc``. By default glibc gives freed memory at
+the top of its heap back to the operating system once more than about twice the largest recently freed
+block is free, and the next allocation of that size faults every 4 KiB page back in. A loop that
+allocates and frees the same few multi-MB tensors (a benchmark, an evaluation pass) can fall into that
+pattern or not, depending on the heap's layout: measured on the course machines, ``inverse_warp`` at
+batch 4, 128x416 took either ~2.4 ms (0 page faults per call) or ~4.2 ms (~1200 page faults per call)
+from one process to the next. Fixing glibc's two thresholds removes the second mode. This is the
+no-dependency version of PyTorch's usual CPU advice (use jemalloc or tcmalloc); it is a process-wide
+setting, so only the command line applies it. Set ``GANVO_MALLOC_TUNING=0`` to leave malloc alone.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import sys
+
+#: glibc ``mallopt`` parameters (malloc.h)
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+
+#: blocks below this come from the heap, not from a fresh mmap (glibc's own upper limit for its dynamic value)
+MMAP_THRESHOLD_BYTES = 32 * 2**20
+#: free memory kept at the top of the heap before any is returned to the OS
+TRIM_THRESHOLD_BYTES = 256 * 2**20
+
+
+def tune_cpu_allocator() -> bool:
+    """Fix glibc's mmap / trim thresholds for this process (see the module docstring).
+
+    Returns True when the thresholds were set; False when disabled by ``GANVO_MALLOC_TUNING=0``, or
+    when the C library is not glibc (macOS, Windows, musl), where nothing is changed.
+    """
+    if os.environ.get("GANVO_MALLOC_TUNING", "1") == "0" or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    mallopt.restype = ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) and mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES))
