@@ -247,6 +247,49 @@ def test_export_checkpoint_is_small_loadable_and_not_resumable(tmp_path):
         trainer.resume(small)
 
 
+def test_init_from_copies_weights_only_and_checks_architecture(tmp_path, mini_root):
+    """Issue 7: `train --init-from` (Cityscapes pretraining -> KITTI fine-tuning) starts from another
+    run's network weights with fresh optimisers at step 0, reads inference-only exports, and refuses a
+    checkpoint of another architecture, naming the file."""
+    from ganvo_lite.__main__ import main
+    from ganvo_lite.training import export_checkpoint
+
+    first = tmp_path / "first"
+    assert main(_train_cmd(mini_root, first, 3)[3:]) == 0
+    source = load_checkpoint(first / "checkpoint.pt")
+    assert source["step"] == 3
+
+    trainer = Trainer(tiny_config(mini_root), tmp_path / "second", val_sets={}, quiet=True)
+    before = {n: t.clone() for n, t in trainer.models["depth"].state_dict().items()}
+    trainer.init_from(first / "checkpoint.pt")
+    for name, module in trainer.models.items():
+        assert _states_equal(module.state_dict(), source["models"][name]), name
+    assert not _states_equal(trainer.models["depth"].state_dict(), before)   # the weights really changed
+    assert trainer.step == 0 and not trainer.opts.gen.state                   # fresh optimiser, step 0
+
+    exported = export_checkpoint(first / "checkpoint.pt", tmp_path / "first_fp16.pt")
+    trainer = Trainer(tiny_config(mini_root), tmp_path / "third", val_sets={}, quiet=True)
+    trainer.init_from(exported)
+    for key, t in source["models"]["pose"].items():
+        want = t.half().float() if t.is_floating_point() else t               # float16 round trip, by hand
+        assert torch.equal(trainer.models["pose"].state_dict()[key], want), key
+    trainer.fit(max_steps=1)
+    with pytest.raises(ValueError, match="before training starts"):
+        trainer.init_from(exported)
+
+    # the command line: a fresh run that starts from the export and counts its own steps from 0
+    fine = tmp_path / "fine"
+    assert main(_train_cmd(mini_root, fine, 2)[3:] + ["--init-from", str(exported)]) == 0
+    assert load_checkpoint(fine / "checkpoint.pt")["step"] == 2
+
+    kitti = Config.preset("kitti")
+    kitti.data.root = str(mini_root)
+    kitti.train.val_every = 0
+    other = Trainer(kitti, tmp_path / "kitti", val_sets={}, quiet=True)
+    with pytest.raises(CheckpointError, match=r"checkpoint\.pt.*another architecture"):
+        other.init_from(first / "checkpoint.pt")
+
+
 def test_kitti_preset_trains_a_few_steps_and_evaluate_reads_it(tmp_path, mini_root):
     """Issue 7: the paper's preset (128x416, batch 8, GAN on) runs on the CPU, gives finite losses, and its
     checkpoint is read by `evaluate`."""

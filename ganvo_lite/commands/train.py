@@ -7,6 +7,8 @@ Examples::
     python -m ganvo_lite train --preset kitti --data /data/kitti_prepared --out runs/kitti --amp bf16
     torchrun --nproc_per_node=4 -m ganvo_lite train --preset kitti --data ... --out runs/ddp
     python -m ganvo_lite train --preset mini --out runs/nogan --set loss.gan=false --set train.lr=1e-4
+    python -m ganvo_lite train --preset kitti --data /data/cs_prepared --out runs/cs               # CS + K:
+    python -m ganvo_lite train --preset kitti --data /data/kitti_prepared --out runs/cs_k --init-from runs/cs/checkpoint.pt
 
 ``--set section.field=value`` changes any field of :class:`ganvo_lite.config.Config` (values are read as
 JSON when they parse, e.g. ``true``, ``3``, ``[64, 208]``, else as strings).
@@ -26,6 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="dataset root (default: the miniature dataset, made if needed)")
     p.add_argument("--out", required=True, type=Path, help="run directory: checkpoint.pt, log.csv, val.csv")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt (exact resume)")
+    p.add_argument("--init-from", type=Path, default=None, metavar="CKPT",
+                   help="start from the network weights of CKPT (fresh optimisers and step 0), e.g. "
+                        "Cityscapes pretraining before KITTI fine-tuning; ignored when --resume resumes")
     p.add_argument("--max-steps", type=int, default=None, help="total optimiser steps (preset default otherwise)")
     p.add_argument("--max-minutes", type=float, default=None, help="stop (and checkpoint) after this wall time")
     p.add_argument("--batch-size", type=int, default=None, help="snippets per step and process")
@@ -103,7 +108,12 @@ def run(args: argparse.Namespace) -> int:
     rank0 = trainer.rank == 0
     if args.resume and trainer.resume():
         if rank0:
-            print(f"resumed from {ckpt} at step {trainer.step}")
+            print(f"resumed from {ckpt} at step {trainer.step}"
+                  + (f" (--init-from {args.init_from} applied when this run started)" if args.init_from else ""))
+    elif args.init_from is not None:
+        trainer.init_from(args.init_from)
+        if rank0:
+            print(f"network weights from {args.init_from}; optimisers and step start fresh")
     metrics = trainer.fit()
     if rank0:
         print(f"finished at step {trainer.step} ({trainer.wall_time:.0f} s of training); checkpoint {ckpt}")

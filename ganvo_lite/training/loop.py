@@ -229,6 +229,29 @@ class Trainer:
             self._truncate_logs(self.step)
         return True
 
+    def init_from(self, path: str | os.PathLike) -> None:
+        """Start this run from the network weights of another one (e.g. Cityscapes pretraining before
+        KITTI fine-tuning, the "CS + K" rows of Table II).
+
+        Weights only: optimisers, beta, step counter and data order start fresh, as at a new run. Reads
+        training checkpoints and inference-only exports (float16 weights are cast back). Every network
+        must match this run's architecture key by key and shape by shape (:class:`CheckpointError`
+        naming the file otherwise); only allowed before the first step.
+        """
+        from ..errors import CheckpointError
+        from .checkpoint import check_state_dict
+
+        if self.step != 0:
+            raise ValueError(f"init_from must be called before training starts (this run is at step {self.step})")
+        path = Path(path)
+        state = load_checkpoint(path, map_location=self.device)
+        for name, module in self.models.items():
+            if name not in state.get("models", {}):
+                raise CheckpointError(path, f"no weights for the {name!r} network")
+            check_state_dict(path, name, state["models"][name], module)
+        for name, module in self.models.items():
+            module.load_state_dict(state["models"][name])
+
     def _sync_buffers(self) -> None:
         """Copy rank 0's BatchNorm statistics to every rank (DDP syncs weights, not running stats)."""
         if not self.distributed:
