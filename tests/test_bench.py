@@ -2,6 +2,7 @@
 import json
 import math
 import os
+import platform
 import subprocess
 import sys
 
@@ -32,7 +33,8 @@ def test_bench_quick_json(tmp_path):
                           timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     report = json.loads(out.read_text())
-    assert {"device", "device_name", "torch", "threads", "repeats", "rows"} <= set(report)
+    assert {"device", "device_name", "torch", "threads", "repeats", "malloc_tuned", "rows"} <= set(report)
+    assert report["malloc_tuned"] is (sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc")
     assert report["device"] in ("cpu", "cuda") or report["device"].startswith("cuda")
     assert report["repeats"] == 1
     rows = report["rows"]

@@ -1,0 +1,57 @@
+"""``ganvo_lite.runtime.tune_cpu_allocator``: the glibc malloc thresholds the command line fixes.
+
+The behaviour it exists for is checked directly, by counting minor page faults (not by timing): the
+benchmark's loop of ``inverse_warp`` calls (batch 4, 128x416) re-faults its multi-MB temporaries on
+every call under glibc's default thresholds (measured: ~1200 faults per call) and hardly at all once
+they are fixed (~20-60 per call).
+"""
+import os
+import platform
+import subprocess
+import sys
+
+from ganvo_lite.runtime import tune_cpu_allocator
+
+GLIBC = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+
+PROBE = """
+import resource
+from ganvo_lite.runtime import tune_cpu_allocator
+tuned = tune_cpu_allocator()
+import torch
+from ganvo_lite import geometry
+torch.set_num_threads(2)
+g = torch.Generator().manual_seed(0)
+src = torch.rand(4, 3, 128, 416, generator=g)
+depth = 1 + 79 * torch.rand(4, 1, 128, 416, generator=g)
+T = geometry.pose_vec_to_mat(0.02 * torch.randn(4, 6, generator=g))
+K = torch.tensor([[241.0, 0, 207.5], [0, 142.0, 63.5], [0, 0, 1]])
+with torch.no_grad():
+    for _ in range(5):
+        geometry.inverse_warp(src, depth, T, K)
+    f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(30):
+        geometry.inverse_warp(src, depth, T, K)
+print(tuned, (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / 30)
+"""
+
+
+def _probe(env_value: str) -> tuple[bool, float]:
+    env = dict(os.environ, GANVO_MALLOC_TUNING=env_value)
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    tuned, per_call = out.stdout.split()
+    return tuned == "True", float(per_call)
+
+
+def test_tuning_is_applied_on_glibc_and_can_be_disabled(monkeypatch):
+    monkeypatch.setenv("GANVO_MALLOC_TUNING", "0")
+    assert tune_cpu_allocator() is False
+    tuned, tuned_faults = _probe("1")
+    assert tuned is GLIBC
+    untuned, default_faults = _probe("0")
+    assert untuned is False
+    if GLIBC:
+        # 1 page = 4 KiB; one call's temporaries and outputs are ~1200 pages
+        assert default_faults > 600, default_faults
+        assert tuned_faults < default_faults / 5, (tuned_faults, default_faults)
