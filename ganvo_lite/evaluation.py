@@ -685,29 +685,14 @@ def write_kitti_trajectory(path: str | os.PathLike, poses) -> None:
 
 
 def read_kitti_trajectory(path: str | os.PathLike) -> np.ndarray:
-    """Read a KITTI pose file (12 numbers a line) -> ``(M, 4, 4)``; DataFormatError naming the line if malformed."""
-    from .errors import DataFormatError
+    """Read a KITTI pose file (12 numbers a line) -> ``(M, 4, 4)``.
 
-    rows = []
-    try:
-        lines = open(path).read().splitlines()
-    except OSError as e:
-        raise DataFormatError(path, f"cannot read: {e.strerror}") from None
-    for n, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            vals = [float(v) for v in line.split()]
-        except ValueError:
-            raise DataFormatError(path, f"line {n} is not numeric") from None
-        if len(vals) != 12 or not np.all(np.isfinite(vals)):
-            raise DataFormatError(path, f"line {n} has {len(vals)} numbers (expected 12 finite numbers)")
-        rows.append(vals)
-    if not rows:
-        raise DataFormatError(path, "no poses")
-    P = np.tile(np.eye(4), (len(rows), 1, 1))
-    P[:, :3, :] = np.array(rows).reshape(-1, 3, 4)
-    return P
+    The format of odometry ``poses/<NN>.txt``, so this is :func:`ganvo_lite.data.odometry.read_poses`
+    (one reader, one set of errors: :class:`DataFormatError` naming the file and the line).
+    """
+    from .data.odometry import read_poses
+
+    return read_poses(path)
 
 
 def write_tum_trajectory(path: str | os.PathLike, poses, timestamps=None) -> None:

@@ -379,7 +379,7 @@ def test_kitti_and_tum_files_roundtrip(tmp_path):
 
 def test_trajectory_reader_errors(tmp_path):
     (tmp_path / "bad.txt").write_text("1 0 0 0 0 1 0 0 0 0 1\n")
-    with pytest.raises(DataFormatError, match="line 1 has 11 numbers"):
+    with pytest.raises(DataFormatError, match="line 1 has 11 columns, expected 12"):
         ev.read_kitti_trajectory(tmp_path / "bad.txt")
     (tmp_path / "bad.tum").write_text("# header\n0 1 2 3 0 0 0 1\n1 nan 2 3 0 0 0 1\n")
     with pytest.raises(DataFormatError, match="line 3"):
