@@ -561,7 +561,7 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
     (up to rounding), but faster: ``K R K^-1``, ``K t`` and the pixel-to-grid_sample scaling are fused
     into one 3x3 matrix ``M`` and one 3-vector ``m`` per batch item, and ``M @ [u, v, 1]`` is the outer
     sum of a per-column and a per-row vector, so the per-pixel work is one addition, ``(.) * depth + m``,
-    one division, the sampling and a fused validity test (see ``_warp_constants``).
+    one reciprocal of the depth, the sampling and a fused validity test (see ``_warp_constants``).
 
     Args:
         src_img: ``(B, C, H, W)`` source image.
@@ -575,7 +575,8 @@ def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: t
         ``valid (B, 1, H, W)`` float 0/1: 1 where ``p_s`` is inside the source image (all four
         neighbours real, up to :data:`INSIDE_TOLERANCE_PX`) and the point is in front of the source
         camera (``z >= MIN_DEPTH``).
-        Values of ``warped`` where ``valid == 0`` are not meaningful; mask them in losses.
+        Values of ``warped`` where ``valid == 0`` are not meaningful; mask them in losses (for an image
+        1 pixel wide or high they are copies of the edge along that axis rather than zeros).
         ``K`` and ``T_tgt_to_src`` are cast to ``tgt_depth``'s dtype and device.
 
     Example:
