@@ -29,7 +29,7 @@ from ..fileio import atomic_write
 
 FORMAT = "ganvo_lite.checkpoint/1"
 
-__all__ = ["FORMAT", "save_checkpoint", "load_checkpoint", "load_models", "check_state_dict",
+__all__ = ["FORMAT", "save_checkpoint", "load_checkpoint", "load_models", "load_weights", "check_state_dict",
            "export_checkpoint", "rng_state", "set_rng_state"]
 
 
@@ -100,13 +100,25 @@ def load_models(path: str | os.PathLike, device: str | torch.device = "cpu", exp
             raise CheckpointError(path, f"model config differs from the requested one in {diff}: "
                                         f"{k}={stored_model.get(k)!r} in the file, {want_model.get(k)!r} requested")
     models = build_models(cfg.model)
-    for name, module in models.items():
-        if name not in state["models"]:
-            raise CheckpointError(path, f"no weights for the {name!r} network")
-        check_state_dict(path, name, state["models"][name], module)
-        module.load_state_dict(state["models"][name])
+    load_weights(path, state, models)
+    for module in models.values():
         module.to(device).eval()
     return models, cfg
+
+
+def load_weights(path, state: dict[str, Any], models: dict[str, torch.nn.Module]) -> None:
+    """Copy ``state["models"]`` (a loaded checkpoint of ``path``) into ``models``, all or nothing.
+
+    Every network is checked (present, same keys and shapes) before any is changed; a mismatch raises
+    :class:`CheckpointError` naming ``path``. Float16 exports are cast back by ``load_state_dict``.
+    """
+    stored = state.get("models", {})
+    for name, module in models.items():
+        if name not in stored:
+            raise CheckpointError(path, f"no weights for the {name!r} network")
+        check_state_dict(path, name, stored[name], module)
+    for name, module in models.items():
+        module.load_state_dict(stored[name])
 
 
 def export_checkpoint(src: str | os.PathLike, dst: str | os.PathLike, dtype: torch.dtype = torch.float16) -> Path:

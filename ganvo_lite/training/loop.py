@@ -186,11 +186,9 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        from .checkpoint import check_state_dict
+        from .checkpoint import load_weights
 
-        for k, m in self.models.items():
-            check_state_dict(self.checkpoint_path, k, state["models"][k], m)
-            m.load_state_dict(state["models"][k])
+        load_weights(self.checkpoint_path, state, self.models)
         self.opts.gen.load_state_dict(state["optimizers"]["gen"])
         if self.opts.disc is not None and state["optimizers"]["disc"]:
             self.opts.disc.load_state_dict(state["optimizers"]["disc"])
@@ -238,19 +236,12 @@ class Trainer:
         must match this run's architecture key by key and shape by shape (:class:`CheckpointError`
         naming the file otherwise); only allowed before the first step.
         """
-        from ..errors import CheckpointError
-        from .checkpoint import check_state_dict
+        from .checkpoint import load_weights
 
         if self.step != 0:
             raise ValueError(f"init_from must be called before training starts (this run is at step {self.step})")
         path = Path(path)
-        state = load_checkpoint(path, map_location=self.device)
-        for name, module in self.models.items():
-            if name not in state.get("models", {}):
-                raise CheckpointError(path, f"no weights for the {name!r} network")
-            check_state_dict(path, name, state["models"][name], module)
-        for name, module in self.models.items():
-            module.load_state_dict(state["models"][name])
+        load_weights(path, load_checkpoint(path, map_location=self.device), self.models)
 
     def _sync_buffers(self) -> None:
         """Copy rank 0's BatchNorm statistics to every rank (DDP syncs weights, not running stats)."""
