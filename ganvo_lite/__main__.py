@@ -17,6 +17,9 @@ COMMANDS = {
     "prepare": ("ganvo_lite.commands.prepare", "prepare KITTI raw / KITTI odometry / Cityscapes for training"),
     "train": ("ganvo_lite.commands.train", "train GANVO (presets mini / kitti)"),
     "evaluate": ("ganvo_lite.commands.evaluate", "evaluate a checkpoint: depth (Eigen protocol) or pose (ATE)"),
+    "evaluate-trajectory": ("ganvo_lite.commands.evaluate_trajectory",
+                            "evaluate a trajectory file against ground truth: t_err, r_err, ATE, RPE"),
+    "infer": ("ganvo_lite.commands.infer", "predict depth maps and the trajectory for a folder of images"),
     "bench": ("ganvo_lite.commands.bench", "benchmark warp, networks, training and data loading"),
 }
 
