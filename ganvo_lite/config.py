@@ -10,12 +10,15 @@ that ``torch.load(weights_only=True)`` can read it back — and ``Config.from_di
 from __future__ import annotations
 
 import dataclasses
+import json
+import types
+import typing
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from .models.config import ModelConfig
 
-__all__ = ["LossConfig", "TrainConfig", "DataConfig", "Config", "PRESETS"]
+__all__ = ["LossConfig", "TrainConfig", "DataConfig", "Config", "PRESETS", "ConfigError", "parse_value"]
 
 PRESETS = ("mini", "kitti")
 
@@ -25,7 +28,7 @@ class LossConfig:
     """Terms of L_final = L_g + beta * L_d (paper eq. 5) and the optional extras (all off by default)."""
 
     gan: bool = True                 # train D and add the adversarial term (False = plain SfMLearner-style L_g)
-    beta: float | str = "auto"       # weight of L_d; "auto" = running E[L_g]/E[L_d], the paper's rule (IV-E)
+    beta: float | Literal["auto"] = "auto"  # weight of L_d; "auto" = running E[L_g]/E[L_d], the paper's rule (IV-E)
     beta_momentum: float = 0.99      # EMA momentum of the auto-beta means (~last 100 steps)
     beta_scale: float = 1.0          # multiplies the auto beta (1 = the paper's ratio; ablations may lower it)
     gan_start_step: int = 0          # steps of pure L_g before D and L_d switch on (0 = from the start, the paper)
@@ -56,14 +59,14 @@ class TrainConfig:
     val_every: int = 2000            # steps between validations on the held-out sequences (0 = never)
     ckpt_every: int = 1000           # steps between checkpoints (always one at the end as well)
     device: str = "auto"             # "auto" (cuda if available, else cpu), "cpu", "cuda", "cuda:1", ...
-    amp: str = "none"                # mixed precision: "none", "bf16" (autocast) or "fp16" (autocast + GradScaler)
+    amp: Literal["none", "bf16", "fp16"] = "none"  # mixed precision: "none", "bf16" (autocast) or "fp16" (autocast + GradScaler)
     num_workers: int = 0             # DataLoader worker processes (0 = load in the training process; exact resume)
     pin_memory: bool = False         # page-locked host batches for faster host->GPU copies
     threads: int = 0                 # torch CPU threads (0 = leave torch's default)
     collapse_spread: float = 0.3     # log-depth std below this = depth collapse (healthy runs: 0.44-1.2)
     collapse_warmup: int = 300       # steps before the collapse check starts (spread is small at init)
     collapse_patience: int = 3       # consecutive log rows below the threshold before acting
-    collapse_action: str = "stop"    # "stop" (raise DepthCollapseError) or "warn" (log and continue)
+    collapse_action: Literal["stop", "warn"] = "stop"  # "stop" (raise DepthCollapseError) or "warn" (log and continue)
 
 
 @dataclass
@@ -98,7 +101,7 @@ class Config:
     def preset(cls, name: str) -> "Config":
         """``"mini"``: CPU, 64x208, a few thousand steps; ``"kitti"``: the paper's 128x416, batch 8."""
         if name not in PRESETS:
-            raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
+            raise ConfigError(f"preset must be one of {PRESETS}, got {name!r}")
         cfg = cls(model=ModelConfig.preset(name), preset_name=name)
         if name == "mini":
             # 64x208 learns within minutes on 2 cores; 128x416 is 3.3x slower per step and, at the
@@ -141,6 +144,126 @@ class Config:
         """Copy with some sections replaced, e.g. ``cfg.replace(loss=LossConfig(gan=False))``."""
         return dataclasses.replace(self, **sections)
 
+    def apply_overrides(self, assignments: list[str]) -> "Config":
+        """Apply ``"section.field=value"`` strings (the CLI's ``--set``) in place; returns ``self``.
+
+        Each value is parsed to the field's declared type by :func:`parse_value`; an unknown section or
+        field, or a value that does not parse, raises :class:`ConfigError` naming the key, the value and
+        the expected type. All assignments are checked before any is applied.
+        """
+        parsed = []
+        for item in assignments:
+            key, sep, raw = item.partition("=")
+            section_name, dot, field_name = key.strip().partition(".")
+            if not sep or not dot:
+                raise ConfigError(f"--set expects SECTION.FIELD=VALUE (e.g. train.lr=1e-4), got {item!r}")
+            section = getattr(self, section_name, None) if section_name in _SECTIONS else None
+            if section is None:
+                raise ConfigError(f"--set {item}: unknown config section {section_name!r} "
+                                  f"(one of {', '.join(_SECTIONS)})")
+            hints = typing.get_type_hints(type(section))
+            if field_name not in {f.name for f in dataclasses.fields(section)}:
+                raise ConfigError(f"--set {item}: {section_name} has no field {field_name!r} "
+                                  f"(fields: {', '.join(f.name for f in dataclasses.fields(section))})")
+            current = getattr(section, field_name)
+            try:
+                value = parse_value(raw.strip(), hints[field_name], current)
+            except ValueError as exc:
+                raise ConfigError(f"--set {item}: {exc}") from None
+            parsed.append((section, field_name, value))
+        for section, field_name, value in parsed:
+            setattr(section, field_name, value)
+        return self
+
+
+_SECTIONS = ("model", "loss", "train", "data")
+
+
+class ConfigError(ValueError):
+    """A configuration value or key that cannot be used (e.g. from ``--set`` or a ``config.json``)."""
+
+
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+def _type_name(tp) -> str:
+    if typing.get_origin(tp) is Literal:
+        return " or ".join(repr(a) for a in typing.get_args(tp))
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    return getattr(tp, "__name__", str(tp))
+
+
+def parse_value(raw: str, tp, current: Any = None) -> Any:
+    """Parse the text ``raw`` to the type ``tp`` (a dataclass field's annotation); ``ValueError`` if it
+    does not parse.
+
+    bool: true/false/1/0/yes/no/on/off (any case); int, float: python literals (``2e-4``, ``200_000``; an
+    int field refuses ``1.5``); str: as written; ``Literal[...]``: one of the listed values; a union
+    (``float | Literal["auto"]``): the first member that parses; list / tuple: a JSON list
+    (``[64, 208]``) or comma-separated items (``09,10``), each item parsed like the items of ``current``
+    (the field's present value) or the annotation's item type.
+    """
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        members = [a for a in args if a is not type(None)]
+        if type(None) in args and raw.lower() in ("none", "null"):
+            return None
+        # str last: it accepts anything and would hide a number
+        for member in sorted(members, key=lambda a: a is str):
+            try:
+                return parse_value(raw, member, current)
+            except ValueError:
+                pass
+        raise ValueError(f"{raw!r} is not a {_type_name(tp)}")
+    if origin is Literal:
+        for choice in args:
+            if raw == str(choice):
+                return choice
+        raise ValueError(f"{raw!r} is not one of {', '.join(repr(a) for a in args)}")
+    if tp is bool:
+        if raw.lower() in _TRUE:
+            return True
+        if raw.lower() in _FALSE:
+            return False
+        raise ValueError(f"{raw!r} is not a bool (true/false, 1/0, yes/no)")
+    if tp is int:
+        try:
+            return int(raw)
+        except ValueError:
+            raise ValueError(f"{raw!r} is not an int") from None
+    if tp is float:
+        try:
+            return float(raw)
+        except ValueError:
+            raise ValueError(f"{raw!r} is not a float") from None
+    if tp is str:
+        return raw
+    container = origin or tp
+    if container in (list, tuple):
+        text = raw.strip()
+        if text.startswith("["):
+            try:
+                items = json.loads(text)
+            except json.JSONDecodeError:
+                raise ValueError(f"{raw!r} is not a JSON list") from None
+            items = [i if isinstance(i, str) else json.dumps(i) for i in items]
+        else:
+            items = [i.strip() for i in text.split(",")] if text else []
+        if container is list and args or container is tuple and len(args) == 2 and args[1] is Ellipsis:
+            item_types = [args[0]] * len(items)      # list[X], tuple[X, ...]
+        elif args:                                   # tuple[X, Y]: fixed length
+            item_types = list(args)
+            if len(item_types) != len(items):
+                raise ValueError(f"{raw!r} has {len(items)} items, expected {len(item_types)}")
+        elif current:                                # bare tuple: items like the present ones
+            item_types = [type(current[0])] * len(items)
+        else:
+            item_types = [str] * len(items)
+        values = [parse_value(i, t) for i, t in zip(items, item_types)]
+        return tuple(values) if container is tuple else values
+    raise ValueError(f"fields of type {_type_name(tp)} cannot be set from the command line")
+
 
 def _plain(x: Any) -> Any:
     """Tuples become lists (and stay lists in the dict) so the result is JSON and weights_only safe."""
@@ -154,11 +277,11 @@ def _plain(x: Any) -> Any:
 def _build(klass, d: dict[str, Any]):
     """Rebuild dataclass ``klass`` from ``d``; unknown keys are an error, missing keys take defaults."""
     if not isinstance(d, dict):
-        raise ValueError(f"{klass.__name__}: expected a dict, got {type(d).__name__}")
+        raise ConfigError(f"{klass.__name__}: expected a dict, got {type(d).__name__}")
     fields = {f.name: f for f in dataclasses.fields(klass)}
     unknown = sorted(set(d) - set(fields))
     if unknown:
-        raise ValueError(f"{klass.__name__}: unknown field(s) {unknown}")
+        raise ConfigError(f"{klass.__name__}: unknown field(s) {unknown}")
     default = klass()
     kwargs = {}
     for name, value in d.items():
