@@ -31,6 +31,11 @@ import numpy as np
 
 from ..errors import DataFormatError
 from ..fileio import atomic_write, read_png, write_png
+from .calib import format_numbers, parse_calib, read_calib_file, read_text, require_key
+from .odometry import (read_odometry_calib, read_poses, read_times, write_odometry_calib, write_poses,
+                       write_times)
+from .rotation import log_so3, rpy_to_matrix, rt_to_matrix, rz
+from .sequence import FrameSequence
 
 __all__ = [
     "EARTH_RADIUS", "OXTS_FIELDS",
@@ -41,6 +46,8 @@ __all__ = [
     "mercator_to_latlon", "read_timestamps",
     "write_calib_cam_to_cam", "write_calib_velo_to_cam", "write_calib_imu_to_velo", "write_velodyne",
     "write_oxts", "write_timestamps", "RawDrive", "drive_folder_name",
+    # KITTI odometry readers/writers (defined in .odometry; design.md lists them under data.kitti too)
+    "read_odometry_calib", "write_odometry_calib", "read_poses", "write_poses", "read_times", "write_times",
 ]
 
 #: Earth radius of the KITTI devkit's Mercator projection (metres, WGS84 equatorial radius).
@@ -54,87 +61,6 @@ OXTS_FIELDS = (
 )
 _OXTS_INT_FIELDS = 5  # the last five (navstat .. orimode) are integers in the files
 
-_NUM_FMT = "%.12e"  # enough digits that written calibrations/poses read back to ~1e-12 relative
-
-
-# ----------------------------------------------------------------------------------------------------
-# generic "key: numbers" calibration files
-# ----------------------------------------------------------------------------------------------------
-def _read_text(path: Path) -> str:
-    if not path.is_file():
-        raise DataFormatError(path, "file not found")
-    try:
-        return path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFormatError(path, f"cannot be read as text ({exc})") from None
-
-
-def _parse_calib(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    """Parse ``key: values`` lines into (numeric entries, textual entries such as ``calib_time``).
-
-    A value that is entirely non-numeric (a date) is textual; a value mixing numbers and other
-    tokens is malformed and raises :class:`DataFormatError` naming the line.
-    """
-    path = Path(path)
-    numeric: dict[str, np.ndarray] = {}
-    textual: dict[str, str] = {}
-    for line_no, line in enumerate(_read_text(path).splitlines(), start=1):
-        if not line.strip():
-            continue
-        key, sep, value = line.partition(":")
-        key = key.strip()
-        if not sep or not key or " " in key:
-            raise DataFormatError(path, f"line {line_no} is not of the form 'key: numbers': {line.strip()[:60]!r}")
-        if key in numeric or key in textual:
-            raise DataFormatError(path, f"line {line_no}: key '{key}' appears twice")
-        tokens = value.split()
-        values = []
-        for tok in tokens:
-            try:
-                values.append(float(tok))
-            except ValueError:
-                values.append(None)
-        if tokens and all(v is None for v in values):
-            textual[key] = value.strip()
-        elif any(v is None for v in values):
-            bad = tokens[values.index(None)]
-            raise DataFormatError(path, f"line {line_no} '{key}:': value {bad!r} is not a number")
-        else:
-            numeric[key] = np.array(values, dtype=np.float64)
-    return numeric, textual
-
-
-def read_calib_file(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Read a KITTI ``key: numbers`` calibration file into ``{key: 1-D float64 array}``.
-
-    Keys whose value is not numeric at all (``calib_time: 09-Jan-2012 13:57:47``) are skipped;
-    a value mixing numbers and text raises :class:`DataFormatError` naming the file and line.
-    """
-    return _parse_calib(path)[0]
-
-
-def _require(path, numeric: dict, textual: dict, key: str, count: int, shape=None) -> np.ndarray:
-    """Fetch ``key`` with exactly ``count`` finite numbers (reshaped to ``shape``) or raise."""
-    path = Path(path)
-    if key not in numeric:
-        if key in textual:
-            raise DataFormatError(path, f"key '{key}' is not numeric: {textual[key][:40]!r}")
-        raise DataFormatError(path, f"missing key '{key}'")
-    values = numeric[key]
-    if values.size != count:
-        raise DataFormatError(path, f"key '{key}' has {values.size} numbers, expected {count}")
-    if not np.all(np.isfinite(values)):
-        raise DataFormatError(path, f"key '{key}' contains NaN or inf")
-    return values.reshape(shape) if shape is not None else values
-
-
-def _rt_to_matrix(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
-    return T
-
-
 def read_calib_cam_to_cam(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read ``calib_cam_to_cam.txt``.
 
@@ -142,20 +68,20 @@ def read_calib_cam_to_cam(path: str | os.PathLike) -> dict[str, np.ndarray]:
     ``R_rect_00 (3,3)``, ``K_02 (3,3)`` and ``S_rect_02 (2,)`` = (W, H) of the rectified image.
     Raises :class:`DataFormatError` for a missing key, a wrong number count or non-numeric values.
     """
-    numeric, textual = _parse_calib(path)
+    numeric, textual = parse_calib(path)
     out = dict(numeric)
-    out["P_rect_02"] = _require(path, numeric, textual, "P_rect_02", 12, (3, 4))
-    out["R_rect_00"] = _require(path, numeric, textual, "R_rect_00", 9, (3, 3))
-    out["K_02"] = _require(path, numeric, textual, "K_02", 9, (3, 3))
-    out["S_rect_02"] = _require(path, numeric, textual, "S_rect_02", 2)
+    out["P_rect_02"] = require_key(path, numeric, textual, "P_rect_02", 12, (3, 4))
+    out["R_rect_00"] = require_key(path, numeric, textual, "R_rect_00", 9, (3, 3))
+    out["K_02"] = require_key(path, numeric, textual, "K_02", 9, (3, 3))
+    out["S_rect_02"] = require_key(path, numeric, textual, "S_rect_02", 2)
     return out
 
 
 def _read_rt_file(path) -> np.ndarray:
-    numeric, textual = _parse_calib(path)
-    R = _require(path, numeric, textual, "R", 9, (3, 3))
-    t = _require(path, numeric, textual, "T", 3)
-    return _rt_to_matrix(R, t)
+    numeric, textual = parse_calib(path)
+    R = require_key(path, numeric, textual, "R", 9, (3, 3))
+    t = require_key(path, numeric, textual, "T", 3)
+    return rt_to_matrix(R, t)
 
 
 def read_calib_velo_to_cam(path: str | os.PathLike) -> np.ndarray:
@@ -305,21 +231,6 @@ def mercator_to_latlon(x, y, scale: float):
     return lat, lon
 
 
-def _rot_x(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _rot_y(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def _rot_z(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-
 def _check_T(name: str, T) -> np.ndarray:
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
@@ -330,7 +241,7 @@ def _check_T(name: str, T) -> np.ndarray:
 def read_oxts_file(path: str | os.PathLike) -> np.ndarray:
     """Read one ``oxts/data/*.txt`` file -> ``(30,) float64`` in :data:`OXTS_FIELDS` order."""
     path = Path(path)
-    tokens = _read_text(path).split()
+    tokens = read_text(path).split()
     if len(tokens) != 30:
         raise DataFormatError(path, f"has {len(tokens)} numbers, expected 30 OXTS values")
     try:
@@ -369,8 +280,8 @@ def _oxts_imu_poses(oxts: np.ndarray) -> np.ndarray:
     x, y = latlon_to_mercator(oxts[:, 0], oxts[:, 1], scale)
     poses = np.zeros((len(oxts), 4, 4))
     for i, row in enumerate(oxts):
-        R = _rot_z(row[5]) @ _rot_y(row[4]) @ _rot_x(row[3])
-        poses[i] = _rt_to_matrix(R, (x[i], y[i], row[2]))
+        R = rpy_to_matrix(roll=row[3], pitch=row[4], yaw=row[5])
+        poses[i] = rt_to_matrix(R, (x[i], y[i], row[2]))
     return np.linalg.inv(poses[0]) @ poses
 
 
@@ -393,16 +304,6 @@ def oxts_to_poses(oxts: np.ndarray, T_imu_to_cam2: np.ndarray) -> np.ndarray:
         raise ValueError(f"oxts must be (N,30) with N >= 1, got {oxts.shape}")
     A = _check_T("T_imu_to_cam2", T_imu_to_cam2)
     return A @ _oxts_imu_poses(oxts) @ np.linalg.inv(A)
-
-
-def _log_so3(R: np.ndarray) -> np.ndarray:
-    """Rotation vector of a rotation matrix (small-angle safe; not needed near pi here)."""
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    angle = math.acos(cos)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
-    if angle < 1e-9:
-        return w
-    return w * angle / math.sin(angle)
 
 
 def poses_to_oxts(T_w_cam2: np.ndarray, T_imu_to_cam2: np.ndarray, lat0: float, lon0: float, alt0: float,
@@ -438,7 +339,7 @@ def poses_to_oxts(T_w_cam2: np.ndarray, T_imu_to_cam2: np.ndarray, lat0: float, 
     imu_rel = np.linalg.inv(A) @ cam_rel @ A  # IMU poses relative to the first IMU pose
     scale = math.cos(math.radians(lat0))
     x0, y0 = latlon_to_mercator(lat0, lon0, scale)
-    M0 = _rt_to_matrix(_rot_z(yaw0), (float(x0), float(y0), alt0))
+    M0 = rt_to_matrix(rz(yaw0), (float(x0), float(y0), alt0))
     M = M0 @ imu_rel  # absolute IMU poses in the Mercator/altitude frame (x east, y north, z up)
 
     R = M[:, :3, :3]
@@ -458,13 +359,13 @@ def poses_to_oxts(T_w_cam2: np.ndarray, T_imu_to_cam2: np.ndarray, lat0: float, 
     for i in range(n):
         j, k = (i, i + 1) if i + 1 < n else (i - 1, i)
         if n > 1:
-            omega_body[i] = _log_so3(R[j].T @ R[k]) / (t_s[k] - t_s[j])
+            omega_body[i] = log_so3(R[j].T @ R[k]) / (t_s[k] - t_s[j])
     out = np.zeros((n, 30))
     out[:, 0], out[:, 1], out[:, 2] = lat, lon, pos[:, 2]
     out[:, 3], out[:, 4], out[:, 5] = roll, pitch, yaw
     out[:, 6], out[:, 7] = vel[:, 1], vel[:, 0]
     for i in range(n):
-        Rh = _rot_z(yaw[i])  # level frame aligned with the heading
+        Rh = rz(yaw[i])  # level frame aligned with the heading
         out[i, 8:11] = Rh.T @ vel[i]
         out[i, 11:14] = R[i].T @ acc[i]
         out[i, 14:17] = Rh.T @ acc[i]
@@ -522,7 +423,7 @@ def read_timestamps(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     out = []
     day0 = None
-    for line_no, line in enumerate(_read_text(path).splitlines(), start=1):
+    for line_no, line in enumerate(read_text(path).splitlines(), start=1):
         if not line.strip():
             continue
         m = _STAMP_RE.match(line.strip())
@@ -541,10 +442,6 @@ def read_timestamps(path: str | os.PathLike) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------------
 # calibration writers (for the synthetic renderer and test fixtures)
 # ----------------------------------------------------------------------------------------------------
-def _fmt(values) -> str:
-    return " ".join(_NUM_FMT % v for v in np.asarray(values, dtype=np.float64).ravel())
-
-
 def write_calib_cam_to_cam(path: str | os.PathLike, K: np.ndarray, image_size: tuple[int, int],
                            baseline_02: float = 0.06, *, R_rect_00: np.ndarray | None = None,
                            baseline_01: float = -0.54) -> None:
@@ -566,13 +463,13 @@ def write_calib_cam_to_cam(path: str | os.PathLike, K: np.ndarray, image_size: t
     if R_rect.shape != (3, 3):
         raise ValueError(f"R_rect_00 must be (3,3), got {R_rect.shape}")
     offsets = {"00": 0.0, "01": baseline_01, "02": baseline_02, "03": baseline_02 + baseline_01}
-    lines = ["calib_time: 01-Jan-2000 00:00:00", f"corner_dist: {_NUM_FMT % 0.0995}"]
+    lines = ["calib_time: 01-Jan-2000 00:00:00", f"corner_dist: {format_numbers([0.0995])}"]
     for cam, tx in offsets.items():
         P = K @ np.hstack([np.eye(3), [[tx], [0.0], [0.0]]])
         lines += [
-            f"S_{cam}: {_fmt([W, H])}", f"K_{cam}: {_fmt(K)}", f"D_{cam}: {_fmt(np.zeros(5))}",
-            f"R_{cam}: {_fmt(np.eye(3))}", f"T_{cam}: {_fmt([tx, 0.0, 0.0])}", f"S_rect_{cam}: {_fmt([W, H])}",
-            f"R_rect_{cam}: {_fmt(R_rect if cam == '00' else np.eye(3))}", f"P_rect_{cam}: {_fmt(P)}",
+            f"S_{cam}: {format_numbers([W, H])}", f"K_{cam}: {format_numbers(K)}", f"D_{cam}: {format_numbers(np.zeros(5))}",
+            f"R_{cam}: {format_numbers(np.eye(3))}", f"T_{cam}: {format_numbers([tx, 0.0, 0.0])}", f"S_rect_{cam}: {format_numbers([W, H])}",
+            f"R_rect_{cam}: {format_numbers(R_rect if cam == '00' else np.eye(3))}", f"P_rect_{cam}: {format_numbers(P)}",
         ]
     with atomic_write(path, "w") as f:
         f.write("\n".join(lines) + "\n")
@@ -580,14 +477,14 @@ def write_calib_cam_to_cam(path: str | os.PathLike, K: np.ndarray, image_size: t
 
 def _write_rt(path, T, extra: list[str]) -> None:
     T = _check_T("T", T)
-    lines = ["calib_time: 01-Jan-2000 00:00:00", f"R: {_fmt(T[:3, :3])}", f"T: {_fmt(T[:3, 3])}"] + extra
+    lines = ["calib_time: 01-Jan-2000 00:00:00", f"R: {format_numbers(T[:3, :3])}", f"T: {format_numbers(T[:3, 3])}"] + extra
     with atomic_write(path, "w") as f:
         f.write("\n".join(lines) + "\n")
 
 
 def write_calib_velo_to_cam(path: str | os.PathLike, T: np.ndarray) -> None:
     """Write ``calib_velo_to_cam.txt`` from ``(4,4) T_velo_to_cam0`` (``R``, ``T``, ``delta_f``, ``delta_c``)."""
-    _write_rt(path, T, [f"delta_f: {_fmt([0.0, 0.0])}", f"delta_c: {_fmt([0.0, 0.0])}"])
+    _write_rt(path, T, [f"delta_f: {format_numbers([0.0, 0.0])}", f"delta_c: {format_numbers([0.0, 0.0])}"])
 
 
 def write_calib_imu_to_velo(path: str | os.PathLike, T: np.ndarray) -> None:
@@ -615,14 +512,19 @@ def drive_folder_name(date: str, drive: int | str) -> str:
     return f"{date}_drive_{int(drive):04d}_sync"
 
 
-class RawDrive:
+class RawDrive(FrameSequence):
     """One KITTI raw drive ``<root>/<date>/<date>_drive_<NNNN>_sync`` (camera 2 only).
 
     Attributes:
         frames: sorted frame ids (10-digit strings) of ``image_02/data/*.png``.
         image_size: ``(H, W)`` of the first frame (numpy order; ``S_rect_02`` in the file is (W, H)).
         name: ``<date>/<date>_drive_<NNNN>_sync`` (the first token of an Eigen split line).
+
+    ``image_path``, ``image_size``, ``calib()`` (the date's parsed ``calib_cam_to_cam.txt``, cached) and
+    ``K()`` (the left 3x3 of ``P_rect_02``) come from :class:`~.sequence.FrameSequence`.
     """
+
+    projection_key = "P_rect_02"
 
     def __init__(self, root: str | os.PathLike, date: str, drive: int | str):
         self.root = Path(root)
@@ -633,43 +535,10 @@ class RawDrive:
         self.calib_dir = self.root / date
         self.path = self.calib_dir / self.folder
         self.name = f"{date}/{self.folder}"
-        image_dir = self.path / "image_02" / "data"
-        if not image_dir.is_dir():
-            raise DataFormatError(image_dir, "image folder not found")
-        self.frames = sorted(p.stem for p in image_dir.glob("*.png"))
-        if not self.frames:
-            raise DataFormatError(image_dir, "no PNG frames")
-        self._calib = None
-        self._image_size = None
+        self._find_frames(self.path / "image_02" / "data")
 
-    def __len__(self) -> int:
-        return len(self.frames)
-
-    def __repr__(self) -> str:
-        return f"RawDrive({self.name!r}, {len(self)} frames)"
-
-    def _frame(self, i: int | str) -> str:
-        return i if isinstance(i, str) else self.frames[i]
-
-    def image_path(self, i: int | str) -> Path:
-        """Path of frame ``i`` (index into :attr:`frames` or a frame id)."""
-        return self.path / "image_02" / "data" / f"{self._frame(i)}.png"
-
-    @property
-    def image_size(self) -> tuple[int, int]:
-        if self._image_size is None:
-            self._image_size = tuple(read_png(self.image_path(0)).shape[:2])
-        return self._image_size
-
-    def calib(self) -> dict:
-        """Parsed ``calib_cam_to_cam.txt`` of the drive's date (cached)."""
-        if self._calib is None:
-            self._calib = read_calib_cam_to_cam(self.calib_dir / "calib_cam_to_cam.txt")
-        return self._calib
-
-    def K(self) -> np.ndarray:
-        """``(3,3)`` intrinsics of rectified image 2, the left 3x3 of ``P_rect_02``."""
-        return self.calib()["P_rect_02"][:, :3].copy()
+    def _read_calib(self) -> dict:
+        return read_calib_cam_to_cam(self.calib_dir / "calib_cam_to_cam.txt")
 
     def T_imu_to_cam2(self) -> np.ndarray:
         return transform_imu_to_cam2(self.calib_dir)
@@ -691,10 +560,10 @@ class RawDrive:
         return read_timestamps(self.path / "image_02" / "timestamps.txt")
 
     def depth_path(self, i: int | str) -> Path:
-        return self.path / "proj_depth" / "groundtruth" / "image_02" / f"{self._frame(i)}.png"
+        return self.path / "proj_depth" / "groundtruth" / "image_02" / f"{self.frame_id(i)}.png"
 
     def velodyne_path(self, i: int | str) -> Path:
-        return self.path / "velodyne_points" / "data" / f"{self._frame(i)}.bin"
+        return self.path / "velodyne_points" / "data" / f"{self.frame_id(i)}.bin"
 
     def has_depth(self, i: int | str) -> bool:
         return self.depth_path(i).is_file() or self.velodyne_path(i).is_file()
@@ -709,17 +578,3 @@ class RawDrive:
         if not velo.is_file():
             raise DataFormatError(velo, "no ground-truth depth: neither this scan nor the annotated PNG exists")
         return velodyne_to_depth(read_velodyne(velo), self.calib_dir, self.image_size, cam_to_cam=self.calib())
-
-
-_ODOMETRY_NAMES = ("read_odometry_calib", "write_odometry_calib", "read_poses", "write_poses",
-                   "read_times", "write_times")
-
-
-def __getattr__(name: str):
-    # design.md lists read_odometry_calib / read_poses under data.kitti; they live in data.odometry
-    # (which imports this module's parser), so they are forwarded lazily to avoid an import cycle.
-    if name in _ODOMETRY_NAMES:
-        from . import odometry
-
-        return getattr(odometry, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,6 +1,7 @@
 """Readers and writers for the KITTI odometry layout.
 
-``<root>/sequences/<NN>/image_2/<6 digits>.png`` (left colour camera), ``<root>/sequences/<NN>/calib.txt``
+``<root>/sequences/<NN>/image_2/<6 digits>.png`` (left colour camera; ``image_0`` the left grey camera,
+``image_1`` / ``image_3`` the right grey / colour ones), ``<root>/sequences/<NN>/calib.txt``
 (``P0:`` .. ``P3:`` rectified projection matrices and ``Tr:`` velodyne-to-camera-0, 12 numbers each),
 ``<root>/sequences/<NN>/times.txt`` (seconds, one per frame) and ``<root>/poses/<NN>.txt`` (ground truth
 for 00-10: one line per frame, 12 numbers = row-major 3x4 ``[R | t]`` of camera 0 in the frame of camera 0
@@ -16,12 +17,18 @@ import numpy as np
 
 from ..errors import DataFormatError
 from ..fileio import atomic_write, read_png
-from .kitti import _NUM_FMT, _parse_calib, _read_text, _require
+from .calib import format_numbers, parse_calib, read_text, require_key
+from .sequence import FrameSequence
 
 __all__ = [
     "read_odometry_calib", "write_odometry_calib", "odometry_projections", "read_poses", "write_poses",
-    "read_times", "write_times", "OdometrySequence",
+    "read_times", "write_times", "OdometrySequence", "CAMERAS", "GREY_CAMERAS",
 ]
+
+#: KITTI odometry cameras: 0 / 1 left / right grey (``image_0``, ``image_1``), 2 / 3 left / right colour.
+CAMERAS = (0, 1, 2, 3)
+#: The single-channel cameras; their frames are returned replicated to 3 channels.
+GREY_CAMERAS = (0, 1)
 
 
 def read_odometry_calib(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -29,10 +36,10 @@ def read_odometry_calib(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
     Raises :class:`DataFormatError` naming the file for a missing key, a wrong count or non-numeric values.
     """
-    numeric, textual = _parse_calib(path)
-    out = {f"P{i}": _require(path, numeric, textual, f"P{i}", 12, (3, 4)) for i in range(4)}
+    numeric, textual = parse_calib(path)
+    out = {f"P{i}": require_key(path, numeric, textual, f"P{i}", 12, (3, 4)) for i in range(4)}
     Tr = np.eye(4)
-    Tr[:3] = _require(path, numeric, textual, "Tr", 12, (3, 4))
+    Tr[:3] = require_key(path, numeric, textual, "Tr", 12, (3, 4))
     out["Tr"] = Tr
     return out
 
@@ -64,8 +71,8 @@ def write_odometry_calib(path: str | os.PathLike, P: np.ndarray, Tr: np.ndarray)
     Tr = np.asarray(Tr, dtype=np.float64)
     if Tr.shape not in ((4, 4), (3, 4)):
         raise ValueError(f"Tr must be (4,4) or (3,4), got {Tr.shape}")
-    lines = [f"P{i}: " + " ".join(_NUM_FMT % v for v in P[i].ravel()) for i in range(4)]
-    lines.append("Tr: " + " ".join(_NUM_FMT % v for v in Tr[:3].ravel()))
+    lines = [f"P{i}: " + format_numbers(P[i]) for i in range(4)]
+    lines.append("Tr: " + format_numbers(Tr[:3]))
     with atomic_write(path, "w") as f:
         f.write("\n".join(lines) + "\n")
 
@@ -78,7 +85,7 @@ def read_poses(path: str | os.PathLike) -> np.ndarray:
     """
     path = Path(path)
     poses = []
-    for line_no, line in enumerate(_read_text(path).splitlines(), start=1):
+    for line_no, line in enumerate(read_text(path).splitlines(), start=1):
         tokens = line.split()
         if not tokens:
             continue
@@ -105,14 +112,14 @@ def write_poses(path: str | os.PathLike, poses: np.ndarray) -> None:
         raise ValueError(f"poses must be (N,4,4) or (N,3,4), got {poses.shape}")
     with atomic_write(path, "w") as f:
         for T in poses:
-            f.write(" ".join(_NUM_FMT % v for v in T[:3].ravel()) + "\n")
+            f.write(format_numbers(T[:3]) + "\n")
 
 
 def read_times(path: str | os.PathLike) -> np.ndarray:
     """Read ``times.txt`` -> ``(N,) float64`` seconds."""
     path = Path(path)
     out = []
-    for line_no, line in enumerate(_read_text(path).splitlines(), start=1):
+    for line_no, line in enumerate(read_text(path).splitlines(), start=1):
         if not line.strip():
             continue
         try:
@@ -130,62 +137,69 @@ def write_times(path: str | os.PathLike, times: Sequence[float]) -> None:
         f.write("".join("%.9e\n" % float(t) for t in times))
 
 
-class OdometrySequence:
-    """One KITTI odometry sequence (camera 2 images).
+class OdometrySequence(FrameSequence):
+    """One KITTI odometry sequence, the images of one camera (default camera 2, the left colour one).
+
+    Args:
+        root: the odometry root (holding ``sequences/`` and ``poses/``).
+        seq: sequence id (``9``, ``"09"``).
+        camera: 0 or 1 (grey, ``image_0`` / ``image_1``: the cameras of the official grey download) or
+            2 or 3 (colour, ``image_2`` / ``image_3``). :meth:`K` is the left 3x3 of ``P<camera>``;
+            :meth:`image` returns grey frames replicated to 3 channels.
 
     Attributes:
-        frames: sorted frame ids (6-digit strings) of ``image_2/*.png``.
+        frames: sorted frame ids (6-digit strings) of ``image_<camera>/*.png``.
         name: the two-digit sequence id, e.g. ``"09"``.
         image_size: ``(H, W)`` of the first frame.
+        grey: True for cameras 0 and 1.
     """
 
-    def __init__(self, root: str | os.PathLike, seq: int | str):
+    def __init__(self, root: str | os.PathLike, seq: int | str, camera: int = 2):
         self.root = Path(root)
         if not self.root.is_dir():
             raise DataFormatError(self.root, "KITTI odometry root folder not found")
+        if camera not in CAMERAS:
+            raise ValueError(f"camera must be one of {CAMERAS}, got {camera!r}")
+        self.camera = int(camera)
+        self.grey = self.camera in GREY_CAMERAS
+        self.projection_key = f"P{self.camera}"
         self.name = f"{int(seq):02d}"
         self.path = self.root / "sequences" / self.name
-        image_dir = self.path / "image_2"
-        if not image_dir.is_dir():
-            raise DataFormatError(image_dir, "image folder not found")
-        self.frames = sorted(p.stem for p in image_dir.glob("*.png"))
-        if not self.frames:
-            raise DataFormatError(image_dir, "no PNG frames")
-        self._calib = None
-        self._image_size = None
+        self._find_frames(self.path / f"image_{self.camera}")
 
-    def __len__(self) -> int:
-        return len(self.frames)
+    def _read_calib(self) -> dict:
+        return read_odometry_calib(self.path / "calib.txt")
 
-    def __repr__(self) -> str:
-        return f"OdometrySequence({self.name!r}, {len(self)} frames)"
+    def image(self, i: int | str) -> np.ndarray:
+        """Frame ``i`` as ``(H, W, 3) uint8`` RGB; a grey camera's single channel is copied into all three.
 
-    def image_path(self, i: int | str) -> Path:
-        """Path of frame ``i`` (index into :attr:`frames` or a frame id)."""
-        frame = i if isinstance(i, str) else self.frames[i]
-        return self.path / "image_2" / f"{frame}.png"
+        Raises :class:`DataFormatError` naming the file when the channel count does not fit the camera.
+        """
+        path = self.image_path(i)
+        img = read_png(path)
+        if self.grey:
+            if img.ndim != 2:
+                raise DataFormatError(path, f"camera {self.camera} is grey: expected a single-channel PNG, "
+                                            f"found shape {img.shape}")
+            return np.repeat(img[:, :, None], 3, axis=2)
+        if img.ndim != 3:
+            raise DataFormatError(path, f"camera {self.camera} is colour: expected an RGB PNG, found shape {img.shape}")
+        return img
 
-    @property
-    def image_size(self) -> tuple[int, int]:
-        if self._image_size is None:
-            self._image_size = tuple(read_png(self.image_path(0)).shape[:2])
-        return self._image_size
-
-    def calib(self) -> dict:
-        if self._calib is None:
-            self._calib = read_odometry_calib(self.path / "calib.txt")
-        return self._calib
-
-    def K(self) -> np.ndarray:
-        """``(3,3)`` intrinsics of image 2, the left 3x3 of ``P2``."""
-        return self.calib()["P2"][:, :3].copy()
+    def T_cam0_to_cam(self, camera: int | None = None) -> np.ndarray:
+        """``(4,4)`` pure translation ``K^-1 p4`` of ``P<camera> = [K | p4]`` (rectified cameras share
+        their rotation); ``camera`` defaults to the sequence's own; the identity for camera 0 on KITTI."""
+        camera = self.camera if camera is None else camera
+        if camera not in CAMERAS:
+            raise ValueError(f"camera must be one of {CAMERAS}, got {camera!r}")
+        P = self.calib()[f"P{camera}"]
+        T = np.eye(4)
+        T[:3, 3] = np.linalg.solve(P[:, :3], P[:, 3])
+        return T
 
     def T_cam0_to_cam2(self) -> np.ndarray:
-        """``(4,4)`` pure translation ``K^-1 p4`` of ``P2 = [K | p4]`` (rectified cameras share rotation)."""
-        P2 = self.calib()["P2"]
-        T = np.eye(4)
-        T[:3, 3] = np.linalg.solve(P2[:, :3], P2[:, 3])
-        return T
+        """``(4,4)`` :meth:`T_cam0_to_cam` for camera 2 (the colour camera the course trains on)."""
+        return self.T_cam0_to_cam(2)
 
     @property
     def poses_path(self) -> Path:
@@ -197,18 +211,16 @@ class OdometrySequence:
     def poses(self, camera: int = 0) -> np.ndarray:
         """Ground-truth ``(N,4,4)`` camera-to-world poses from ``poses/<NN>.txt``.
 
-        ``camera=0`` (default) returns the file as is (camera 0, the KITTI benchmark's frame);
-        ``camera=2`` re-expresses them for the colour camera 2 the images come from:
-        ``B @ T_w_cam0 @ inv(B)`` with ``B = T_cam0_to_cam2`` (world = camera 2 at the first frame).
+        ``camera=0`` (default) returns the file as is (camera 0, the KITTI benchmark's frame); another
+        camera ``c`` (e.g. 2, the colour camera, or ``self.camera``) re-expresses them for that camera:
+        ``B @ T_w_cam0 @ inv(B)`` with ``B = T_cam0_to_cam(c)`` (world = camera c at the first frame).
         """
         poses = read_poses(self.poses_path)
         if len(poses) != len(self.frames):
             raise DataFormatError(self.poses_path, f"has {len(poses)} poses but the sequence has {len(self.frames)} frames")
         if camera == 0:
             return poses
-        if camera != 2:
-            raise ValueError(f"camera must be 0 or 2, got {camera!r}")
-        B = self.T_cam0_to_cam2()
+        B = self.T_cam0_to_cam(camera)
         return B @ poses @ np.linalg.inv(B)
 
     def times(self) -> np.ndarray:
