@@ -54,11 +54,11 @@ __all__ = [
     "snippets_for_ate", "sequence_ate",
     "snippet_poses_from_vectors", "snippet_positions_from_vectors", "integrate_relative_poses",
     "relative_poses", "trajectory_from_snippets", "umeyama_alignment", "align_trajectory",
-    "odometry_errors", "relative_pose_error", "path_length", "matrix_to_quaternion",
+    "odometry_errors", "relative_pose_error", "frame_yaws", "yaw_errors", "path_length", "matrix_to_quaternion",
     "quaternion_to_matrix", "write_kitti_trajectory", "read_kitti_trajectory",
     "write_tum_trajectory", "read_tum_trajectory", "constant_depth_baseline",
     "constant_velocity_baseline", "constant_velocity_snippets", "format_depth_table",
-    "format_ate_table", "PAPER_DEPTH_ROWS", "PAPER_ATE_ROWS",
+    "format_ate_table", "format_pose_table", "PAPER_DEPTH_ROWS", "PAPER_ATE_ROWS",
 ]
 
 # Published numbers (GANVO paper, KITTI; Table II cap 80 m / cap 50 m, Table I ATE seq 09 / 10).
@@ -626,6 +626,58 @@ def relative_pose_error(gt_poses, pred_poses, delta: int = 1, align: str = "scal
             "rot_rmse": float(np.sqrt(np.mean(r ** 2))), "rot_mean": float(r.mean()), "num_pairs": int(len(E))}
 
 
+def frame_yaws(poses) -> np.ndarray:
+    """Yaw (rad) of every frame-to-frame motion: the turn about the camera's vertical axis.
+
+    For ``rel_i = inv(P_i) @ P_{i+1}`` (frame i+1 in camera i's coordinates, KITTI camera frame:
+    x right, y down, z forward) the yaw is the heading of the new optical axis in camera i's
+    x-z plane: ``atan2(R[0, 2], R[2, 2])`` of ``rel_i``'s rotation -- exactly theta for a pure
+    rotation ``R_y(theta)``, and the yaw of the yaw-pitch-roll decomposition
+    ``R = R_y(yaw) R_x(pitch) R_z(roll)`` in general; positive when the camera turns towards +x
+    (to the right). Rotation only, so the scale of a monocular trajectory does not matter.
+
+    Args:
+        poses: ``(M, 4, 4)`` camera-to-world poses, M >= 2.
+    Returns:
+        ``(M-1,)`` radians in (-pi, pi].
+    """
+    R = relative_poses(poses, 1)[:, :3, :3]
+    return np.arctan2(R[:, 0, 2], R[:, 2, 2])
+
+
+def yaw_errors(gt_poses, pred_poses) -> dict:
+    """Does the predicted trajectory turn with the ground truth? Per-frame yaw (:func:`frame_yaws`) compared.
+
+    - ``yaw_corr``: Pearson correlation of predicted and true per-frame yaw (NaN when either is
+      constant: a correlation is undefined there, and a constant output has learnt no turn).
+    - ``yaw_ratio``: spread ratio ``std(pred yaw) / std(gt yaw)`` (1 = turns of the right size;
+      the issue-11 symptom is about 1/3). NaN when the ground truth does not turn at all.
+    - ``heading_gt_deg`` / ``heading_pred_deg``: total heading change, the sum of the per-frame yaws
+      (so a full loop is 360, not 0).
+    - ``heading_err_deg = |heading_pred - heading_gt|`` and ``heading_err_pct`` = that in % of
+      ``|heading_gt|`` (NaN when the ground truth turns by less than 1e-9 deg in total).
+    - ``yaw_std_gt_deg`` / ``yaw_std_pred_deg``: the two spreads; ``num_frames`` = M.
+
+    Args:
+        gt_poses, pred_poses: ``(M, 4, 4)`` camera-to-world poses of the same frames (any scale).
+    """
+    G, P = _poses(gt_poses, "gt_poses"), _poses(pred_poses, "pred_poses")
+    if G.shape != P.shape:
+        raise ValueError(f"gt_poses has {len(G)} poses but pred_poses has {len(P)}")
+    if len(G) < 3:
+        raise ValueError(f"need at least 3 poses (2 motions) for yaw statistics, got {len(G)}")
+    g, p = frame_yaws(G), frame_yaws(P)
+    sg, sp = float(g.std()), float(p.std())
+    corr = float(np.corrcoef(g, p)[0, 1]) if sg > 0 and sp > 0 else float("nan")
+    hg, hp = float(np.degrees(g.sum())), float(np.degrees(p.sum()))
+    err = abs(hp - hg)
+    return {"yaw_corr": corr, "yaw_ratio": sp / sg if sg > 0 else float("nan"),
+            "heading_gt_deg": hg, "heading_pred_deg": hp, "heading_err_deg": err,
+            "heading_err_pct": 100.0 * err / abs(hg) if abs(hg) > 1e-9 else float("nan"),
+            "yaw_std_gt_deg": float(np.degrees(sg)), "yaw_std_pred_deg": float(np.degrees(sp)),
+            "num_frames": int(len(G))}
+
+
 # ---------------------------------------------------------------------------------------------
 # Trajectory files (KITTI: 12 numbers a line; TUM: `t tx ty tz qx qy qz qw`)
 # ---------------------------------------------------------------------------------------------
@@ -804,4 +856,57 @@ def format_ate_table(rows: dict[str, dict], sequences: Iterable[str], title: str
             m, sd = (v["mean"], v["std"]) if isinstance(v, dict) else v
             cells.append(f"{f'{m:.3f} ± {sd:.3f}':>18}")
         lines.append(n.ljust(w) + "".join(cells))
+    return "\n".join(lines)
+
+
+def format_pose_table(metrics: dict, sequences: Iterable[str], title: str | None = None,
+                      rows: dict[str, dict] | None = None) -> str:
+    """The pose measures of :func:`ganvo_lite.training.validation.pose_metrics` as a table, one column a sequence.
+
+    Args:
+        metrics: flat dict with keys ``<measure>_<seq>`` (``ate``, ``ate_direct``, ``yaw_corr``,
+            ``yaw_ratio``, ``heading_gt_deg``, ``heading_pred_deg``, ``heading_err_pct``,
+            ``t_err``, ``r_err``, ``path_m``, ``rpe_trans``, ``rpe_rot``); missing keys print ``-``.
+        sequences: the sequence names (column order).
+        rows: optional extra ``{label: metrics}`` whose ``ate_<seq>`` is printed under the ATE rows
+            (baselines: zero motion, straight constant speed).
+    A NaN ``t_err`` / ``r_err`` with a path shorter than 100 m prints "path < 100 m: no segment"
+    (the devkit has no segment to measure, which is not an error of 0).
+    """
+    seqs = list(sequences)
+    labels = [
+        ("ate", "ATE 5-frame, 3-frame windows chained", "{:.4f}"),
+        ("ate_direct", "ATE 5-frame, net on 5-frame snippets", "{:.4f}"),
+        ("yaw_corr", "yaw correlation per frame", "{:.3f}"),
+        ("yaw_ratio", "yaw spread ratio pred/GT", "{:.3f}"),
+        ("heading_gt_deg", "total heading GT (deg)", "{:+.1f}"),
+        ("heading_pred_deg", "total heading pred (deg)", "{:+.1f}"),
+        ("heading_err_pct", "heading error (% of GT turn)", "{:.1f}"),
+        ("t_err", "t_err (%, scale-aligned)", "{:.2f}"),
+        ("r_err", "r_err (deg/100 m)", "{:.2f}"),
+        ("rpe_trans", "RPE 1-frame trans RMSE (m)", "{:.4f}"),
+        ("rpe_rot", "RPE 1-frame rot RMSE (deg)", "{:.4f}"),
+    ]
+    extra = [(f"ATE 5-frame, {name}", r) for name, r in (rows or {}).items()
+             if any(f"ate_{s}" in r for s in seqs)]
+    w = max(len(l) for _, l, _ in labels + [(None, n, None) for n, _ in extra]) + 2
+    cw = max(18, *(len(f"Seq.{s}") + 2 for s in seqs))
+    head = "Measure".ljust(w) + "".join(f"{'Seq.' + s:>{cw}}" for s in seqs)
+    lines = ([title] if title else []) + [head, "-" * len(head)]
+
+    def cell(m: dict, key: str, s: str, fmt: str) -> str:
+        v = m.get(f"{key}_{s}")
+        if v is None:
+            return "-"
+        if isinstance(v, float) and math.isnan(v):
+            length = m.get(f"path_m_{s}")
+            if key in ("t_err", "r_err") and length is not None and length <= min(ODOMETRY_LENGTHS):
+                return f"n/a: {length:.0f} m < 100"
+            return "undefined"
+        return fmt.format(v)
+
+    for key, label, fmt in labels:
+        lines.append(label.ljust(w) + "".join(f"{cell(metrics, key, s, fmt):>{cw}}" for s in seqs))
+    for name, r in extra:
+        lines.append(name.ljust(w) + "".join(f"{cell(r, 'ate', s, '{:.4f}'):>{cw}}" for s in seqs))
     return "\n".join(lines)

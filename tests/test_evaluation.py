@@ -432,3 +432,70 @@ def test_evaluate_depth_keeps_float64_when_no_resize_is_needed():
     gt = np.array([[1.0, 2.0, 4.0]])
     r = ev.evaluate_depth([gt], [0.37 * gt], crop=None, median_scaling=False)
     assert r["abs_rel"] == pytest.approx(0.63, abs=1e-14)
+
+
+# ----------------------------------------------------------------------------- yaw measures (issue 11)
+def drive(yaws_deg, step=1.0, pitch_deg=None):
+    """Camera-to-world poses of a car driving ``step`` m forward then turning by yaw_k about camera y."""
+    P = [np.eye(4)]
+    for k, y in enumerate(yaws_deg):
+        R = ry(math.radians(y))
+        if pitch_deg is not None:
+            R = R @ rx(math.radians(pitch_deg[k])) @ rz(math.radians(0.5 * pitch_deg[k]))
+        P.append(P[-1] @ se3(R, (0, 0, step)))
+    return np.array(P)
+
+
+def test_frame_yaws_pure_turns_known_values():
+    yaws = [1.0, 2.0, -3.0, 0.5, 4.0, 0.0, -10.0]
+    got = np.degrees(ev.frame_yaws(drive(yaws)))
+    np.testing.assert_allclose(got, yaws, atol=1e-12)
+    # a right turn (camera z towards +x) is positive: one frame turned 90 degrees looks along +x
+    P = np.array([np.eye(4), se3(ry(math.pi / 2))])
+    assert np.allclose(P[1][:3, :3] @ [0, 0, 1], [1, 0, 0])
+    assert ev.frame_yaws(P)[0] == pytest.approx(math.pi / 2)
+
+
+def test_frame_yaws_ignore_pitch_and_translation_and_scale():
+    yaws = [2.0, -1.0, 3.0]
+    base = np.degrees(ev.frame_yaws(drive(yaws)))
+    scaled = drive(yaws, step=7.5)
+    np.testing.assert_allclose(np.degrees(ev.frame_yaws(scaled)), base, atol=1e-12)
+    # yaw-pitch-roll R = Ry(yaw) Rx(pitch) Rz(roll): the yaw is recovered whatever pitch and roll are
+    pitched = drive(yaws, pitch_deg=[5.0, -3.0, 2.0])
+    np.testing.assert_allclose(np.degrees(ev.frame_yaws(pitched)), yaws, atol=1e-9)
+
+
+def test_yaw_errors_scaled_down_prediction():
+    """Prediction turning by exactly 1/3 of every GT yaw: corr 1, ratio 1/3, heading error 2/3 of the turn."""
+    rng = np.random.default_rng(0)
+    g = rng.normal(1.0, 1.5, size=50)                      # degrees per frame, mostly turning right
+    r = ev.yaw_errors(drive(g), drive(g / 3, step=0.1))    # scale of the prediction is irrelevant
+    assert r["yaw_corr"] == pytest.approx(1.0, abs=1e-12)
+    assert r["yaw_ratio"] == pytest.approx(1 / 3, rel=1e-9)
+    assert r["heading_gt_deg"] == pytest.approx(g.sum(), abs=1e-9)
+    assert r["heading_pred_deg"] == pytest.approx(g.sum() / 3, abs=1e-9)
+    assert r["heading_err_deg"] == pytest.approx(abs(g.sum()) * 2 / 3, abs=1e-9)
+    assert r["heading_err_pct"] == pytest.approx(100 * 2 / 3, rel=1e-9)
+    assert r["yaw_std_gt_deg"] == pytest.approx(g.std(), rel=1e-9)
+
+
+def test_yaw_errors_opposite_and_constant_predictions():
+    g = [1.0, -2.0, 3.0, 0.0, -1.0]
+    r = ev.yaw_errors(drive(g), drive([-v for v in g]))
+    assert r["yaw_corr"] == pytest.approx(-1.0) and r["yaw_ratio"] == pytest.approx(1.0)
+    assert r["heading_err_deg"] == pytest.approx(2 * abs(sum(g)))
+    straight = ev.yaw_errors(drive(g), drive([0.0] * 5))
+    assert math.isnan(straight["yaw_corr"])             # constant output: correlation undefined
+    assert straight["yaw_ratio"] == 0.0 and straight["heading_err_pct"] == pytest.approx(100.0)
+    loop = ev.yaw_errors(drive([10.0] * 36), drive([10.0] * 36))
+    assert loop["heading_gt_deg"] == pytest.approx(360.0)  # summed per frame: a full loop is 360, not 0
+    with pytest.raises(ValueError, match="pred_poses has"):
+        ev.yaw_errors(drive(g), drive(g[:3]))
+
+
+def test_format_pose_table_says_when_no_segment_fits():
+    m = {"ate_09": 0.1, "t_err_09": float("nan"), "r_err_09": float("nan"), "path_m_09": 90.0,
+         "t_err_10": 12.5, "path_m_10": 500.0, "yaw_corr_09": float("nan")}
+    txt = ev.format_pose_table(m, ["09", "10"])
+    assert "n/a: 90 m < 100" in txt and "12.50" in txt and "undefined" in txt

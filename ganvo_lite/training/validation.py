@@ -1,4 +1,4 @@
-"""Validation on the held-out sequences: median-scaled depth errors and the 5-frame ATE.
+"""Validation on the held-out sequences: median-scaled depth errors, the 5-frame ATE and the yaw measures.
 
 Both follow the public protocols implemented in :mod:`ganvo_lite.evaluation` (Eigen crop, 80 m cap,
 per-image median scaling; SfMLearner's 5-frame ATE with a least-squares scale). This module only runs
@@ -14,63 +14,95 @@ import numpy as np
 import torch
 
 from .. import evaluation as ev
+from .. import inference
 from ..config import Config
 
 __all__ = ["predict_depths", "predict_snippet_poses", "depth_metrics", "pose_metrics", "validate",
            "baselines"]
 
 
-@torch.no_grad()
-def predict_depths(depth_net, images: torch.Tensor, device, batch_size: int = 16) -> list[np.ndarray]:
-    """Full-resolution depth ``(H,W)`` per image of ``images (M,3,H,W)``, in eval mode."""
-    depth_net.eval()
-    out = []
-    for i in range(0, len(images), batch_size):
-        d = depth_net(images[i:i + batch_size].to(device))
-        d = d[0] if isinstance(d, (list, tuple)) else d
-        out.extend(d[:, 0].float().cpu().numpy())
-    return out
+def predict_depths(depth_net, images: torch.Tensor, device=None, batch_size: int = 16) -> list[np.ndarray]:
+    """Depth ``(H, W)`` per image of ``images (M, 3, H, W)`` (already at the network's size), eval mode.
 
-
-@torch.no_grad()
-def predict_snippet_poses(pose_net, images: torch.Tensor, device, train_length: int = 3,
-                          snippet_length: int = ev.ATE_SNIPPET_LENGTH, batch_size: int = 16) -> np.ndarray:
-    """Poses of every ``snippet_length``-frame snippet of a sequence, relative to its first frame.
-
-    The net runs on every ``train_length``-frame window of ``images (M,3,H,W)``; its snippets are turned
-    into ATE snippets by :func:`ganvo_lite.evaluation.snippets_for_ate` (unchanged when the lengths
-    agree, chained consecutive motions otherwise). Returns ``(M-snippet_length+1, snippet_length, 4, 4)``.
+    :func:`ganvo_lite.inference.predict_depth` (the one inference path); ``device`` is unused
+    (the network runs where its weights are) and kept for callers of the old signature.
     """
-    pose_net.eval()
-    L = train_length
-    vecs = []
-    for k0 in range(0, len(images) - L + 1, batch_size):
-        ks = range(k0, min(k0 + batch_size, len(images) - L + 1))
-        vecs.append(pose_net(torch.stack([images[k:k + L] for k in ks]).to(device)).float().cpu())
-    net_snippets = ev.snippet_poses_from_vectors(torch.cat(vecs).double().numpy())  # (M-L+1, L, 4, 4)
-    return ev.snippets_for_ate(net_snippets, snippet_length)
+    return inference.predict_depth(depth_net, images, batch_size=batch_size)
 
 
-def depth_metrics(depth_net, depth_set: dict, device) -> dict[str, float]:
+def predict_snippet_poses(pose_net, images: torch.Tensor, device=None, train_length: int = 3,
+                          snippet_length: int = ev.ATE_SNIPPET_LENGTH, batch_size: int = 16) -> np.ndarray:
+    """``(M-N+1, N, 4, 4)`` ATE snippets of ``images (M, 3, H, W)``: :func:`ganvo_lite.inference.predict_snippets`
+    with the net run on ``train_length``-frame windows (chained when shorter than N = ``snippet_length``)."""
+    return inference.predict_snippets(pose_net, images, train_length, snippet_length, batch_size=batch_size)
+
+
+def depth_metrics(depth_net, depth_set: dict, device=None) -> dict[str, float]:
     """Median-scaled Eigen metrics (cap 80 m, Garg crop) over ``depth_set = {"images", "gt"}``,
     plus the mean per-image log-depth spread of the predictions (collapse indicator)."""
-    preds = predict_depths(depth_net, depth_set["images"], device)
+    preds = predict_depths(depth_net, depth_set["images"])
     res = ev.evaluate_depth(depth_set["gt"], preds)
     out = {k: res[k] for k in ev.DEPTH_METRICS}
     out["val_spread"] = float(np.mean([np.log(p).std() for p in preds]))
     return out
 
 
-def pose_metrics(pose_net, sequences: list[dict], device, train_length: int,
+def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int = 3,
                  snippet_length: int = ev.ATE_SNIPPET_LENGTH) -> dict[str, float]:
-    """5-frame ATE per held-out sequence (``ate_<name>``) and pooled over all snippets (``ate``)."""
-    out, pooled = {}, []
+    """Pose measures per held-out sequence ``<name>`` and pooled (names below).
+
+    Per sequence: ``ate_<name>`` (5-frame ATE from the training-length windows, chained when
+    shorter: the number training has always logged), ``ate_direct_<name>`` (the net run on
+    5-frame snippets directly, the paper's Table I set-up), the yaw measures of
+    :func:`ganvo_lite.evaluation.yaw_errors` on the chained full trajectory (``yaw_corr_<name>``,
+    ``yaw_ratio_<name>``, ``heading_gt_deg_<name>``, ``heading_pred_deg_<name>``,
+    ``heading_err_deg_<name>``, ``heading_err_pct_<name>``), the scale-aligned KITTI devkit errors
+    ``t_err_<name>`` (%) / ``r_err_<name>`` (deg/100 m) -- NaN when the path (``path_m_<name>``,
+    metres) is shorter than the devkit's shortest segment (100 m): no segment exists, so no
+    number -- and the 1-frame RPE ``rpe_trans_<name>`` (m) / ``rpe_rot_<name>`` (deg).
+    Pooled: ``ate`` / ``ate_direct`` (mean over all snippets), ``yaw_corr`` / ``yaw_ratio`` (over
+    all frames of all sequences), ``heading_err_pct_max`` (the worst sequence).
+    The keys are the same at every call (NaN where undefined), so ``val.csv`` keeps its columns.
+    Cost: one extra pose-net pass over the 5-frame windows (for ``ate_direct``); the rest is numpy.
+    """
+    out, pooled, pooled_direct, yaw_g, yaw_p, heading_pct = {}, [], [], [], [], []
     for seq in sequences:
-        Q = predict_snippet_poses(pose_net, seq["images"], device, train_length, snippet_length)
-        res = ev.sequence_ate(seq["poses"], Q)
-        out[f"ate_{seq['name']}"] = res["mean"]
+        name, gt = seq["name"], seq["poses"]
+        vecs = inference.predict_pose_vectors(pose_net, seq["images"], train_length)
+        net_snippets = ev.snippet_poses_from_vectors(vecs)                    # (M-L+1, L, 4, 4)
+        res = ev.sequence_ate(gt, ev.snippets_for_ate(net_snippets, snippet_length))
+        out[f"ate_{name}"] = res["mean"]
         pooled.extend(res["per_snippet"])
+        if train_length == snippet_length:
+            direct = res
+        else:
+            direct = ev.sequence_ate(gt, inference.predict_snippets(pose_net, seq["images"], snippet_length,
+                                                                    snippet_length))
+        out[f"ate_direct_{name}"] = direct["mean"]
+        pooled_direct.extend(direct["per_snippet"])
+        traj = ev.trajectory_from_snippets(net_snippets)                        # (M, 4, 4)
+        yaw = ev.yaw_errors(gt, traj)
+        for k in ("yaw_corr", "yaw_ratio", "heading_gt_deg", "heading_pred_deg", "heading_err_deg",
+                  "heading_err_pct"):
+            out[f"{k}_{name}"] = yaw[k]
+        heading_pct.append(yaw["heading_err_pct"])
+        yaw_g.append(ev.frame_yaws(gt))
+        yaw_p.append(ev.frame_yaws(traj))
+        length = float(ev.path_length(gt)[-1])
+        out[f"path_m_{name}"] = length
+        if length > min(ev.ODOMETRY_LENGTHS):
+            odo = ev.odometry_errors(gt, traj, align="scale")
+            out[f"t_err_{name}"], out[f"r_err_{name}"] = odo["t_err"], odo["r_err"]
+        else:  # no devkit segment fits: undefined, not zero
+            out[f"t_err_{name}"] = out[f"r_err_{name}"] = float("nan")
+        rpe = ev.relative_pose_error(gt, traj, align="scale")
+        out[f"rpe_trans_{name}"], out[f"rpe_rot_{name}"] = rpe["trans_rmse"], rpe["rot_rmse"]
     out["ate"] = float(np.mean(pooled))
+    out["ate_direct"] = float(np.mean(pooled_direct))
+    g, p = np.concatenate(yaw_g), np.concatenate(yaw_p)
+    out["yaw_corr"] = float(np.corrcoef(g, p)[0, 1]) if g.std() > 0 and p.std() > 0 else float("nan")
+    out["yaw_ratio"] = float(p.std() / g.std()) if g.std() > 0 else float("nan")
+    out["heading_err_pct_max"] = float(np.max(heading_pct))  # NaN if any sequence's is undefined
     return out
 
 
@@ -78,9 +110,9 @@ def validate(models: dict, val_sets: dict, cfg: Config, device) -> dict[str, flo
     """Depth and pose metrics of ``models`` on ``val_sets`` (keys ``"depth"`` and/or ``"pose"``)."""
     metrics = {}
     if val_sets.get("depth"):
-        metrics.update(depth_metrics(models["depth"], val_sets["depth"], device))
+        metrics.update(depth_metrics(models["depth"], val_sets["depth"]))
     if val_sets.get("pose"):
-        metrics.update(pose_metrics(models["pose"], val_sets["pose"], device, cfg.data.snippet_length,
+        metrics.update(pose_metrics(models["pose"], val_sets["pose"], None, cfg.data.snippet_length,
                                     cfg.data.ate_length))
     return metrics
 
