@@ -19,8 +19,10 @@ The view synthesis of the paper, step by step (each step is a public function th
 3. :func:`project` -- ``p_s ~ K T_{t->s} (...)``, their position in the source view (eq. 2);
 4. :func:`bilinear_sample` -- the source intensity at ``p_s`` from its 4 neighbours (eq. 3).
 
-:func:`inverse_warp` composes them, with the matrix products fused so that only one small
-``(3 x 3)`` matrix and one 3-vector touch the ``H*W`` points.
+:func:`inverse_warp` is exactly these four calls, in this order: the teaching version, to be read
+beside the paper. :func:`inverse_warp_fused` computes the same warp faster (the matrix products fused so
+that only one small ``(3 x 3)`` matrix and one 3-vector touch the ``H*W`` points, temporaries updated in
+place, per-size constants cached); training uses it. The two are tested equal.
 """
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ __all__ = [
     "pixel_to_normalized",
     "bilinear_sample",
     "inverse_warp",
+    "inverse_warp_fused",
     "scale_intrinsics",
     "crop_intrinsics",
 ]
@@ -59,8 +62,9 @@ MIN_DEPTH = 1e-3
 
 #: A projected pixel counts as inside the image when all four bilinear neighbours are real pixels,
 #: i.e. ``0 <= u <= W-1`` and ``0 <= v <= H-1``, widened by this many pixels so that rounding in
-#: float32 does not mark the border pixels of an identity warp invalid (:func:`bilinear_sample`
-#: widens both axes by exactly this; :func:`inverse_warp` the longer one, the shorter one by less).
+#: float32 does not mark the border pixels of an identity warp invalid (:func:`bilinear_sample` and
+#: :func:`inverse_warp` widen both axes by exactly this; :func:`inverse_warp_fused` the longer one, the
+#: shorter one by ``INSIDE_TOLERANCE_PX * (n_short - 1) / (n_long - 1)``).
 INSIDE_TOLERANCE_PX = 1e-3
 
 ROTATIONS = ("euler", "axis_angle")
@@ -504,12 +508,76 @@ def bilinear_sample(img: torch.Tensor, pix: torch.Tensor) -> tuple[torch.Tensor,
 
 
 # ----------------------------------------------------------------------------------------------
-# the inverse warp
+# the inverse warp (paper eq. 2-3)
+# ----------------------------------------------------------------------------------------------
+def _check_warp_args(src_img, tgt_depth, T_tgt_to_src, K) -> tuple[torch.Tensor, torch.Tensor]:
+    """Shape/dtype checks shared by both warps; returns ``(T, K)`` cast to ``tgt_depth``'s dtype/device."""
+    _check_tensor("src_img", src_img, ndim=4, expect="(B, C, H, W)")
+    _check_floating("src_img", src_img)
+    _check_tensor("tgt_depth", tgt_depth, ndim=4, shape=(1, None, None), expect="(B, 1, H, W)")
+    _check_floating("tgt_depth", tgt_depth)
+    B, _, H, W = src_img.shape
+    if tgt_depth.shape[0] != B or tgt_depth.shape[2:] != src_img.shape[2:]:
+        raise ValueError(f"tgt_depth must have shape ({B}, 1, {H}, {W}) to match src_img, "
+                         f"got {tuple(tgt_depth.shape)}")
+    T = _check_pose("T_tgt_to_src", T_tgt_to_src, B, tgt_depth)
+    K = _check_intrinsics("K", K, B, tgt_depth)
+    return T, K
+
+
+def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: torch.Tensor,
+                 K: torch.Tensor, K_inv: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Synthesise the target view from a source image, the target depth and the relative pose.
+
+    The four steps of the paper, literally: for every target pixel ``p_t``
+
+    1. ``X_t = D_t(p_t) K^-1 p_t``        back-project with the target depth (:func:`depth_to_points`);
+    2. ``X_s = T_{t->s} X_t``              move the points into the source camera;
+    3. ``p_s ~ K X_s``                     project them into the source image (eq. 2; 2 and 3 are :func:`project`);
+    4. ``warped(p_t) = I_s(p_s)``          bilinear interpolation of the 4 neighbours (eq. 3, :func:`bilinear_sample`,
+       ``grid_sample`` with ``align_corners=False`` and pixel centres at integer coordinates).
+
+    :func:`inverse_warp_fused` returns the same (tested) and is faster; training uses it.
+
+    Args:
+        src_img: ``(B, C, H, W)`` source image ``I_s``.
+        tgt_depth: ``(B, 1, H, W)`` depth ``D_t`` of the target view in metres.
+        T_tgt_to_src: ``(B, 4, 4)`` (or ``(B, 3, 4)``) target-camera to source-camera transform.
+        K: ``(B, 3, 3)`` (or ``(3, 3)``) intrinsics for this resolution (same camera for both views).
+        K_inv: optional precomputed inverse of ``K``.
+
+    Returns:
+        ``warped (B, C, H, W)``: the source resampled into the target view (zero padding outside);
+        ``valid (B, 1, H, W)`` float 0/1: 1 where ``p_s`` is inside the source image (all four
+        neighbours real, ``-tol <= u <= W-1+tol`` and ``-tol <= v <= H-1+tol`` with
+        ``tol =`` :data:`INSIDE_TOLERANCE_PX`) and the point is in front of the source camera
+        (``z >= MIN_DEPTH``). Values of ``warped`` where ``valid == 0`` are not meaningful: mask them.
+        ``K`` and ``T_tgt_to_src`` are cast to ``tgt_depth``'s dtype and device.
+
+    Example:
+        >>> img = torch.rand(2, 3, 8, 10)
+        >>> K = torch.tensor([[20., 0., 4.5], [0., 20., 3.5], [0., 0., 1.]])
+        >>> warped, valid = inverse_warp(img, torch.ones(2, 1, 8, 10), torch.eye(4).repeat(2, 1, 1), K)
+        >>> torch.allclose(warped, img, atol=1e-5), bool(valid.all())
+        (True, True)
+    """
+    T, K = _check_warp_args(src_img, tgt_depth, T_tgt_to_src, K)
+    if K_inv is None:
+        K_inv = torch.linalg.inv(K)
+    X_t = depth_to_points(tgt_depth, K_inv)                  # (B, 3, H, W)  1. D_t(p_t) K^-1 p_t
+    p_s, z_s = project(X_t, K, T)                            # (B, 2, H, W)  2.-3. K T_{t->s} X_t, then / z
+    warped, inside = bilinear_sample(src_img, p_s)           # (B, C, H, W)  4. 4-neighbour interpolation
+    in_front = (z_s >= MIN_DEPTH).to(inside.dtype)           # (B, 1, H, W)
+    return warped, inside * in_front
+
+
+# ----------------------------------------------------------------------------------------------
+# the inverse warp, fused (the same result, faster)
 # ----------------------------------------------------------------------------------------------
 @functools.lru_cache(maxsize=32)
 def _warp_constants(H: int, W: int, dtype: torch.dtype, device: torch.device
                     ) -> tuple[torch.Tensor, torch.Tensor, float]:
-    """Per-size constants of :func:`inverse_warp`: ``N (3, 3)``, ``G (3, W + H)`` and ``thr``.
+    """Per-size constants of :func:`inverse_warp_fused`: ``N (3, 3)``, ``G (3, W + H)`` and ``thr``.
 
     ``N`` maps homogeneous pixel coordinates to ``grid_sample``'s ``align_corners=True`` coordinates,
     ``x = 2u / (W-1) - 1`` (so ``0 <= u <= W-1`` is exactly ``|x| <= 1``; likewise ``y``), all three rows
@@ -541,7 +609,7 @@ def _warp_constants(H: int, W: int, dtype: torch.dtype, device: torch.device
 
 
 def _valid_from_scaled(s: torch.Tensor, thr: float) -> torch.Tensor:
-    """Validity of :func:`inverse_warp` from ``s = [x, y, 1/z'] (B, 3, H, W)`` in its scaled coordinates.
+    """Validity of :func:`inverse_warp_fused` from ``s = [x, y, 1/z'] (B, 3, H, W)`` in its scaled coordinates.
 
     ``s`` is overwritten (it is the warp's own buffer when no gradient is needed). Returns ``(B, 1, H, W)``
     float 0/1. On the CPU comparisons, bool ops and bool-to-float conversions are the slow elementwise
@@ -551,51 +619,38 @@ def _valid_from_scaled(s: torch.Tensor, thr: float) -> torch.Tensor:
     return s.abs_().amax(1, keepdim=True).le_(thr)
 
 
-def inverse_warp(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: torch.Tensor,
-                 K: torch.Tensor, K_inv: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Synthesise the target view from a source image, the target depth and the relative pose.
+def inverse_warp_fused(src_img: torch.Tensor, tgt_depth: torch.Tensor, T_tgt_to_src: torch.Tensor,
+                       K: torch.Tensor, K_inv: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`inverse_warp` computed faster; the one training calls. Same arguments and returns.
 
-    For every target pixel ``p_t``: ``p_s ~ K T_{t->s} D_t(p_t) K^-1 p_t`` (paper eq. 2) and
-    ``warped(p_t) = I_s(p_s)`` by bilinear interpolation of the 4 neighbours (eq. 3).
-    Same result as ``bilinear_sample(src_img, project(depth_to_points(tgt_depth, K_inv), K, T)[0])``
-    (up to rounding), but faster: ``K R K^-1``, ``K t`` and the pixel-to-grid_sample scaling are fused
-    into one 3x3 matrix ``M`` and one 3-vector ``m`` per batch item, and ``M @ [u, v, 1]`` is the outer
-    sum of a per-column and a per-row vector, so the per-pixel work is one addition, ``(.) * depth + m``,
-    one reciprocal of the depth, the sampling and a fused validity test (see ``_warp_constants``).
+    How it differs from the literal four steps (the result does not, up to rounding -- tested):
 
-    Args:
-        src_img: ``(B, C, H, W)`` source image.
-        tgt_depth: ``(B, 1, H, W)`` depth of the target view in metres.
-        T_tgt_to_src: ``(B, 4, 4)`` (or ``(B, 3, 4)``) target-camera to source-camera transform.
-        K: ``(B, 3, 3)`` (or ``(3, 3)``) intrinsics for this resolution (same camera for both views).
-        K_inv: optional precomputed inverse of ``K``.
-
-    Returns:
-        ``warped (B, C, H, W)``: the source resampled into the target view (zero padding outside);
-        ``valid (B, 1, H, W)`` float 0/1: 1 where ``p_s`` is inside the source image (all four
-        neighbours real, up to :data:`INSIDE_TOLERANCE_PX`) and the point is in front of the source
-        camera (``z >= MIN_DEPTH``).
-        Values of ``warped`` where ``valid == 0`` are not meaningful; mask them in losses (for an image
-        1 pixel wide or high they are copies of the edge along that axis rather than zeros).
-        ``K`` and ``T_tgt_to_src`` are cast to ``tgt_depth``'s dtype and device.
+    - ``K R K^-1``, ``K t`` and the pixel-to-``grid_sample`` scaling are fused into one 3x3 matrix ``M``
+      and one 3-vector ``m`` per batch item (``M = N K R K^-1`` by one LU solve, no separate inverse),
+      and ``M @ [u, v, 1]`` is the outer sum of a per-column and a per-row vector, so the per-pixel work
+      is one addition, ``(.) * depth + m``, one reciprocal of the depth and the sampling;
+    - it samples with ``grid_sample(..., align_corners=True)`` in coordinates ``x = 2u / (W-1) - 1``
+      (the same positions as :func:`bilinear_sample`'s ``align_corners=False`` mapping, so the same
+      values); a 1-pixel axis gets copies of the edge where the literal warp has zero padding
+      (those pixels are invalid in both);
+    - validity is one ``amax`` test in the scaled coordinates: inside and in front at once. Its inside
+      box is widened by :data:`INSIDE_TOLERANCE_PX` along the *longer* image axis and by
+      ``INSIDE_TOLERANCE_PX * (n_short - 1) / (n_long - 1)`` along the shorter one, so ``valid`` can
+      differ from :func:`inverse_warp`'s only for ``p_s`` within ``INSIDE_TOLERANCE_PX`` of the border
+      of the shorter axis (the documented tolerance band), and at rounding level at ``z = MIN_DEPTH``;
+    - without autograd it updates its temporaries in place (fewer multi-MB buffers and page faults);
+      the per-size constants ``N`` (``_warp_constants``; not the paper's N frames) and ``G`` (the pixel
+      coordinates) are cached per (H, W, dtype, device).
 
     Example:
         >>> img = torch.rand(2, 3, 8, 10)
         >>> K = torch.tensor([[20., 0., 4.5], [0., 20., 3.5], [0., 0., 1.]])
-        >>> warped, valid = inverse_warp(img, torch.ones(2, 1, 8, 10), torch.eye(4).repeat(2, 1, 1), K)
+        >>> warped, valid = inverse_warp_fused(img, torch.ones(2, 1, 8, 10), torch.eye(4).repeat(2, 1, 1), K)
         >>> torch.allclose(warped, img, atol=1e-5), bool(valid.all())
         (True, True)
     """
-    _check_tensor("src_img", src_img, ndim=4, expect="(B, C, H, W)")
-    _check_floating("src_img", src_img)
-    _check_tensor("tgt_depth", tgt_depth, ndim=4, shape=(1, None, None), expect="(B, 1, H, W)")
-    _check_floating("tgt_depth", tgt_depth)
+    T, K = _check_warp_args(src_img, tgt_depth, T_tgt_to_src, K)
     B, _, H, W = src_img.shape
-    if tgt_depth.shape[0] != B or tgt_depth.shape[2:] != src_img.shape[2:]:
-        raise ValueError(f"tgt_depth must have shape ({B}, 1, {H}, {W}) to match src_img, "
-                         f"got {tuple(tgt_depth.shape)}")
-    T = _check_pose("T_tgt_to_src", T_tgt_to_src, B, tgt_depth)
-    K = _check_intrinsics("K", K, B, tgt_depth)
 
     N, G, thr = _warp_constants(H, W, tgt_depth.dtype, tgt_depth.device)
     P = torch.matmul(N, K) @ T[:, :3, :]                         # (B, 3, 4) = [N K R | N K t]

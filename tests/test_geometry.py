@@ -16,6 +16,9 @@ import torch
 from ganvo_lite import geometry as g
 
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+#: both implementations of the warp: every warp test below runs on each (they must agree)
+WARPS = {"literal": g.inverse_warp, "fused": g.inverse_warp_fused}
+warps = pytest.mark.parametrize("warp", list(WARPS.values()), ids=list(WARPS))
 EPS_DEPTH = 1e-3      # the library's MIN_DEPTH, restated: points nearer than this are invalid
 TOL_PX = 1e-3         # the library's INSIDE_TOLERANCE_PX, restated
 
@@ -125,20 +128,22 @@ def random_rotations(n, seed=0):
 # ----------------------------------------------------------------------------------------------
 # smoke and shapes
 # ----------------------------------------------------------------------------------------------
-def test_smoke_inverse_warp():
+@warps
+def test_smoke_inverse_warp(warp):
     src, depth, vec, K = random_problem(dtype=torch.float32)
-    warped, valid = g.inverse_warp(src, depth, g.pose_vec_to_mat(vec), K)
+    warped, valid = warp(src, depth, g.pose_vec_to_mat(vec), K)
     assert warped.shape == src.shape and warped.dtype == torch.float32
     assert valid.shape == (2, 1, 9, 13) and valid.dtype == torch.float32
     assert set(valid.unique().tolist()) <= {0.0, 1.0}
     assert torch.isfinite(warped).all()
 
 
+@warps
 @pytest.mark.parametrize("B,C,H,W", [(1, 1, 1, 1), (1, 3, 4, 7), (3, 2, 6, 5), (5, 3, 8, 8)])
-def test_shapes_any_batch_and_size(B, C, H, W):
+def test_shapes_any_batch_and_size(B, C, H, W, warp):
     src, depth, vec, K = random_problem(B, C, H, W)
     T = g.pose_vec_to_mat(vec)
-    warped, valid = g.inverse_warp(src, depth, T, K)
+    warped, valid = warp(src, depth, T, K)
     assert warped.shape == (B, C, H, W) and valid.shape == (B, 1, H, W)
     assert g.pixel_grid(H, W).shape == (3, H, W)
     pts = g.depth_to_points(depth, torch.linalg.inv(K))
@@ -149,12 +154,13 @@ def test_shapes_any_batch_and_size(B, C, H, W):
     assert out.shape == (B, C, H, W) and inside.shape == (B, 1, H, W)
 
 
-def test_batch_items_are_independent():
+@warps
+def test_batch_items_are_independent(warp):
     src, depth, vec, K = random_problem(B=3)
     T = g.pose_vec_to_mat(vec)
-    warped, valid = g.inverse_warp(src, depth, T, K)
+    warped, valid = warp(src, depth, T, K)
     for b in range(3):
-        wb, vb = g.inverse_warp(src[b:b + 1], depth[b:b + 1], T[b:b + 1], K[b:b + 1])
+        wb, vb = warp(src[b:b + 1], depth[b:b + 1], T[b:b + 1], K[b:b + 1])
         torch.testing.assert_close(wb, warped[b:b + 1], rtol=0, atol=1e-12)
         torch.testing.assert_close(vb, valid[b:b + 1])
 
@@ -169,11 +175,12 @@ def test_pose_functions_accept_leading_dims():
     assert g.euler_to_matrix(torch.zeros(5, 3)).shape == (5, 3, 3)
 
 
-def test_shared_K_of_shape_3x3_broadcasts():
+@warps
+def test_shared_K_of_shape_3x3_broadcasts(warp):
     src, depth, vec, K = random_problem(B=2)
     T = g.pose_vec_to_mat(vec)
-    a = g.inverse_warp(src, depth, T, K[0])
-    b = g.inverse_warp(src, depth, T, K)
+    a = warp(src, depth, T, K[0])
+    b = warp(src, depth, T, K)
     torch.testing.assert_close(a[0], b[0])
     torch.testing.assert_close(a[1], b[1])
 
@@ -222,16 +229,18 @@ def test_bilinear_sample_hand_cases():
     assert inside.flatten().tolist() == [1.0, 1.0, 1.0, 1.0, 0.0, 0.0]
 
 
+@warps
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_identity_pose_reproduces_image(dtype):
+def test_identity_pose_reproduces_image(dtype, warp):
     src, depth, _, K = random_problem(B=2, H=10, W=16, dtype=dtype)
     T = torch.eye(4, dtype=dtype).repeat(2, 1, 1)
-    warped, valid = g.inverse_warp(src, depth, T, K)
+    warped, valid = warp(src, depth, T, K)
     torch.testing.assert_close(warped, src, rtol=0, atol=1e-4 if dtype == torch.float32 else 1e-10)
     assert (valid == 1).all()   # border pixels included: they land exactly on the border
 
 
-def test_x_translation_of_a_fronto_parallel_plane_shifts_by_fx_t_over_z():
+@warps
+def test_x_translation_of_a_fronto_parallel_plane_shifts_by_fx_t_over_z(warp):
     """T_tgt_to_src = [I | (t, 0, 0)] maps X_tgt to X_src = X_tgt + t, so u_s = u_t + fx t / Z:
     warped(u) = src(u + fx t / Z) -- the source content moves LEFT by fx t / Z pixels."""
     H, W, Z, fx, t = 6, 20, 4.0, 200.0, 0.06            # shift = 200 * 0.06 / 4 = 3 px
@@ -240,12 +249,13 @@ def test_x_translation_of_a_fronto_parallel_plane_shifts_by_fx_t_over_z():
     K = torch.tensor([[[fx, 0.0, 9.3], [0.0, fx, 2.6], [0.0, 0.0, 1.0]]], dtype=torch.float64)
     T = torch.eye(4, dtype=torch.float64)[None].clone()
     T[0, 0, 3] = t
-    warped, valid = g.inverse_warp(src, torch.full((1, 1, H, W), Z, dtype=torch.float64), T, K)
+    warped, valid = warp(src, torch.full((1, 1, H, W), Z, dtype=torch.float64), T, K)
     torch.testing.assert_close(warped[..., :W - shift], src[..., shift:], rtol=0, atol=1e-10)
     assert (valid[..., :W - shift] == 1).all() and (valid[..., W - shift:] == 0).all()
 
 
-def test_relative_pose_from_world_poses_has_the_right_sign():
+@warps
+def test_relative_pose_from_world_poses_has_the_right_sign(warp):
     """Render a textured plane from two cameras; warping the source with inv(T_w_src) @ T_w_tgt gives the target.
 
     Plane z = Z (world), texture f(X) = 0.5 + 0.4 sin(0.7 X); target camera at the origin, source camera
@@ -263,13 +273,13 @@ def test_relative_pose_from_world_poses_has_the_right_sign():
     T_w_src = torch.eye(4, dtype=torch.float64)[None].clone()
     T_w_src[0, 0, 3] = b
     T_tgt_to_src = torch.linalg.inv(T_w_src) @ T_w_tgt
-    warped, valid = g.inverse_warp(render(b), torch.full((1, 1, H, W), Z, dtype=torch.float64), T_tgt_to_src, K)
+    warped, valid = warp(render(b), torch.full((1, 1, H, W), Z, dtype=torch.float64), T_tgt_to_src, K)
     m = valid.bool().expand_as(warped)
     assert m.sum() > 0.8 * m.numel()
     # the image is the texture sampled every 0.1 m; linear interpolation error of 0.4 sin(0.7 X) is < 1e-3
     assert (warped[m] - render(0.0)[m]).abs().max() < 2e-3
     # and the wrong sign is clearly wrong
-    wrong, valid_w = g.inverse_warp(render(b), torch.full((1, 1, H, W), Z, dtype=torch.float64),
+    wrong, valid_w = warp(render(b), torch.full((1, 1, H, W), Z, dtype=torch.float64),
                                     torch.linalg.inv(T_tgt_to_src), K)
     mw = valid_w.bool()
     assert (wrong[mw] - render(0.0)[mw]).abs().mean() > 0.05
@@ -291,13 +301,14 @@ def test_rotation_about_optical_axis_rotates_pixels_about_principal_point():
     torch.testing.assert_close(z, depth)
 
 
-def test_quarter_turn_about_optical_axis_is_rot90():
+@warps
+def test_quarter_turn_about_optical_axis_is_rot90(warp):
     n = 9
     c = (n - 1) / 2
     K = torch.tensor([[[20.0, 0.0, c], [0.0, 20.0, c], [0.0, 0.0, 1.0]]], dtype=torch.float64)
     T = g.pose_vec_to_mat(torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2]], dtype=torch.float64))
     src = torch.rand(1, 3, n, n, dtype=torch.float64)
-    warped, valid = g.inverse_warp(src, torch.full((1, 1, n, n), 3.0, dtype=torch.float64), T, K)
+    warped, valid = warp(src, torch.full((1, 1, n, n), 3.0, dtype=torch.float64), T, K)
     # u_s = W-1-v, v_s = u: warped[v, u] = src[u, W-1-v], which is numpy's counter-clockwise rot90
     expected = torch.empty_like(src)
     for v in range(n):
@@ -308,14 +319,15 @@ def test_quarter_turn_about_optical_axis_is_rot90():
     assert (valid == 1).all()
 
 
-def test_points_behind_the_source_camera_are_invalid():
+@warps
+def test_points_behind_the_source_camera_are_invalid(warp):
     H, W = 5, 6
     K = make_K(1, H, W)
     T = torch.eye(4, dtype=torch.float64)[None].clone()
     T[0, 2, 3] = -3.0                                   # source camera 3 m in front of the target one
     depth = torch.full((1, 1, H, W), 2.0, dtype=torch.float64)
     depth[..., :2, :] = 5.0                            # these rows stay in front of the source camera
-    warped, valid = g.inverse_warp(torch.rand(1, 1, H, W, dtype=torch.float64), depth, T, K)
+    warped, valid = warp(torch.rand(1, 1, H, W, dtype=torch.float64), depth, T, K)
     _, z = g.project(g.depth_to_points(depth, torch.linalg.inv(K)), K, T)
     assert (z[..., 2:, :] < 0).all() and (valid[..., 2:, :] == 0).all()
     assert torch.isfinite(warped).all()
@@ -463,26 +475,28 @@ def test_invert_and_compose():
 # ----------------------------------------------------------------------------------------------
 # numpy reference on random inputs
 # ----------------------------------------------------------------------------------------------
+@warps
 @pytest.mark.parametrize("seed,scale", [(0, 0.03), (1, 0.08), (2, 0.15)])
-def test_inverse_warp_matches_numpy_reference(seed, scale):
+def test_inverse_warp_matches_numpy_reference(seed, scale, warp):
     src, depth, vec, K = random_problem(B=3, C=2, H=11, W=17, seed=seed, scale=scale)
     T = g.pose_vec_to_mat(vec)
-    warped, valid = g.inverse_warp(src, depth, T, K)
+    warped, valid = warp(src, depth, T, K)
     w_ref, v_ref = np_inverse_warp(src.numpy(), depth.numpy(), T.numpy(), K.numpy())
     np.testing.assert_allclose(warped.numpy(), w_ref, rtol=0, atol=1e-10)
     np.testing.assert_array_equal(valid.numpy(), v_ref)
     assert 0.2 < v_ref.mean() < 1           # not trivial: most pixels valid, some not
     # float32 agrees to float32 precision
-    w32, v32 = g.inverse_warp(src.float(), depth.float(), T.float(), K.float())
+    w32, v32 = warp(src.float(), depth.float(), T.float(), K.float())
     np.testing.assert_allclose(w32.numpy(), w_ref, rtol=0, atol=1e-3)
     assert (v32.numpy() != v_ref).mean() < 0.01
 
 
-def test_large_motion_with_points_behind_camera_matches_numpy_reference():
+@warps
+def test_large_motion_with_points_behind_camera_matches_numpy_reference(warp):
     src, depth, _, K = random_problem(B=2, C=1, H=8, W=10, seed=7)
     vec = torch.tensor([[0.5, -0.2, -4.0, 0.1, 1.2, -0.3], [0.0, 0.0, 0.0, 0.0, 2.0, 0.0]], dtype=torch.float64)
     T = g.pose_vec_to_mat(vec)
-    warped, valid = g.inverse_warp(src, depth, T, K)
+    warped, valid = warp(src, depth, T, K)
     w_ref, v_ref = np_inverse_warp(src.numpy(), depth.numpy(), T.numpy(), K.numpy())
     np.testing.assert_array_equal(valid.numpy(), v_ref)
     m = v_ref.astype(bool).repeat(1, axis=1)
@@ -490,25 +504,27 @@ def test_large_motion_with_points_behind_camera_matches_numpy_reference():
     assert v_ref.mean() < 0.5
 
 
-def test_autograd_path_gives_the_same_result():
+@warps
+def test_autograd_path_gives_the_same_result(warp):
     # inverse_warp updates its temporaries in place when no gradient is needed: both paths must agree
     src, depth, vec, K = random_problem(B=2, H=9, W=11, scale=0.1)
     T = g.pose_vec_to_mat(vec)
     with torch.no_grad():
-        w0, v0 = g.inverse_warp(src, depth, T, K)
+        w0, v0 = warp(src, depth, T, K)
     for needs_grad in ("depth", "pose"):
         d = depth.clone().requires_grad_(needs_grad == "depth")
         Tg = T.clone().requires_grad_(needs_grad == "pose")
-        w1, v1 = g.inverse_warp(src, d, Tg, K)
+        w1, v1 = warp(src, d, Tg, K)
         assert w1.requires_grad
         torch.testing.assert_close(w1.detach(), w0, rtol=0, atol=1e-12)
         torch.testing.assert_close(v1, v0)
 
 
-def test_inverse_warp_equals_its_composed_steps():
+@warps
+def test_inverse_warp_equals_its_composed_steps(warp):
     src, depth, vec, K = random_problem(B=2, H=7, W=9, scale=0.3)
     T = g.pose_vec_to_mat(vec)
-    warped, valid = g.inverse_warp(src, depth, T, K)
+    warped, valid = warp(src, depth, T, K)
     pix, z = g.project(g.depth_to_points(depth, torch.linalg.inv(K)), K, T)
     w2, inside = g.bilinear_sample(src, pix)
     torch.testing.assert_close(warped, w2, rtol=0, atol=1e-10)
@@ -532,26 +548,28 @@ def test_bilinear_sample_matches_numpy_on_random_positions():
 # ----------------------------------------------------------------------------------------------
 # gradients
 # ----------------------------------------------------------------------------------------------
+@warps
 @pytest.mark.parametrize("rotation", ["euler", "axis_angle"])
-def test_gradcheck_inverse_warp_wrt_depth_and_pose(rotation):
+def test_gradcheck_inverse_warp_wrt_depth_and_pose(rotation, warp):
     src, depth, vec, K = random_problem(B=2, C=2, H=4, W=5, seed=9, scale=0.1)
     depth.requires_grad_(True)
     vec.requires_grad_(True)
 
     def fn(d, v):
-        return g.inverse_warp(src, d, g.pose_vec_to_mat(v, rotation=rotation), K)[0]
+        return warp(src, d, g.pose_vec_to_mat(v, rotation=rotation), K)[0]
 
     assert torch.autograd.gradcheck(fn, (depth, vec), eps=1e-6, atol=1e-6)
 
 
-def test_gradients_flow_in_float32_under_no_grad_warmup():
+@warps
+def test_gradients_flow_in_float32_under_no_grad_warmup(warp):
     # the cached pixel grid built under inference mode must not break a later autograd call
     src, depth, vec, K = random_problem(B=1, H=5, W=8, dtype=torch.float32, seed=10)
     with torch.inference_mode():
-        g.inverse_warp(src, depth, g.pose_vec_to_mat(vec), K)
+        warp(src, depth, g.pose_vec_to_mat(vec), K)
     vec.requires_grad_(True)
     depth.requires_grad_(True)
-    warped, valid = g.inverse_warp(src, depth, g.pose_vec_to_mat(vec), K)
+    warped, valid = warp(src, depth, g.pose_vec_to_mat(vec), K)
     (warped * valid).sum().backward()
     assert torch.isfinite(vec.grad).all() and vec.grad.abs().sum() > 0
     assert torch.isfinite(depth.grad).all()
@@ -560,20 +578,21 @@ def test_gradients_flow_in_float32_under_no_grad_warmup():
 # ----------------------------------------------------------------------------------------------
 # devices and dtypes
 # ----------------------------------------------------------------------------------------------
+@warps
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_device_and_dtype(device, dtype):
+def test_device_and_dtype(device, dtype, warp):
     src, depth, vec, K = random_problem(B=2, H=12, W=20, seed=11)
     T = g.pose_vec_to_mat(vec)
-    w_ref, v_ref = g.inverse_warp(src, depth, T, K)   # float64 on the CPU
+    w_ref, v_ref = warp(src, depth, T, K)   # float64 on the CPU
     args = [x.to(device=device, dtype=dtype) for x in (src, depth, T, K)]
-    warped, valid = g.inverse_warp(*args)
+    warped, valid = warp(*args)
     assert warped.device.type == device and warped.dtype == dtype and valid.dtype == dtype
     atol = 1e-3 if dtype == torch.float32 else 1e-9
     torch.testing.assert_close(warped.cpu().double(), w_ref, rtol=0, atol=atol)
     assert (valid.cpu().double() != v_ref).float().mean() < 0.01
     # K and T in another dtype are cast to the depth's
-    warped2, _ = g.inverse_warp(args[0], args[1], T.to(device), K.float().to(device))
+    warped2, _ = warp(args[0], args[1], T.to(device), K.float().to(device))
     assert warped2.dtype == dtype
     Tm = g.pose_vec_to_mat(vec.to(device=device, dtype=dtype), rotation="axis_angle")
     assert Tm.device.type == device and Tm.dtype == dtype
@@ -583,29 +602,30 @@ def test_device_and_dtype(device, dtype):
 # ----------------------------------------------------------------------------------------------
 # bad inputs
 # ----------------------------------------------------------------------------------------------
-def test_inverse_warp_bad_shapes_name_the_argument():
+@warps
+def test_inverse_warp_bad_shapes_name_the_argument(warp):
     src, depth, vec, K = random_problem(B=2, H=5, W=6)
     T = g.pose_vec_to_mat(vec)
     with pytest.raises(ValueError, match=r"tgt_depth.*\(2, 5, 6\)"):
-        g.inverse_warp(src, depth[:, 0], T, K)
+        warp(src, depth[:, 0], T, K)
     with pytest.raises(ValueError, match=r"tgt_depth.*\(2, 1, 5, 5\)"):
-        g.inverse_warp(src, depth[..., :5], T, K)
+        warp(src, depth[..., :5], T, K)
     with pytest.raises(ValueError, match=r"tgt_depth.*\(1, 1, 5, 6\)"):
-        g.inverse_warp(src, depth[:1], T, K)
+        warp(src, depth[:1], T, K)
     with pytest.raises(ValueError, match=r"src_img.*\(3, 5, 6\)"):
-        g.inverse_warp(src[0], depth, T, K)
+        warp(src[0], depth, T, K)
     with pytest.raises(ValueError, match=r"T_tgt_to_src.*\(2, 3, 3\)"):
-        g.inverse_warp(src, depth, T[:, :3, :3], K)
+        warp(src, depth, T[:, :3, :3], K)
     with pytest.raises(ValueError, match=r"T_tgt_to_src.*\(1, 4, 4\)"):
-        g.inverse_warp(src, depth, T[:1], K)
+        warp(src, depth, T[:1], K)
     with pytest.raises(ValueError, match=r"K.*\(2, 4, 4\)"):
-        g.inverse_warp(src, depth, T, T)
+        warp(src, depth, T, T)
     with pytest.raises(ValueError, match=r"K.*\(3, 3, 3\)"):
-        g.inverse_warp(src, depth, T, K.repeat(2, 1, 1)[:3])
+        warp(src, depth, T, K.repeat(2, 1, 1)[:3])
     with pytest.raises(ValueError, match=r"tgt_depth.*floating"):
-        g.inverse_warp(src, depth.long(), T, K)
+        warp(src, depth.long(), T, K)
     with pytest.raises(ValueError, match=r"src_img.*Tensor"):
-        g.inverse_warp(src.numpy(), depth, T, K)
+        warp(src.numpy(), depth, T, K)
 
 
 def test_other_functions_bad_shapes_name_the_argument():
@@ -649,3 +669,86 @@ def test_other_functions_bad_shapes_name_the_argument():
         g.scale_intrinsics(torch.zeros(3, 4), 1.0, 1.0)
     with pytest.raises(ValueError, match=r"K.*\(2, 2\)"):
         g.crop_intrinsics(np.zeros((2, 2)), 1, 1)
+
+
+# ----------------------------------------------------------------------------------------------
+# the literal warp and the fused warp agree
+# ----------------------------------------------------------------------------------------------
+def _in_band(pix, z, H, W):
+    """Where the two warps may legitimately disagree on validity (see ``inverse_warp_fused``): p_s within
+    INSIDE_TOLERANCE_PX of the border of the shorter axis but outside the fused warp's narrower box, or
+    z at MIN_DEPTH up to rounding."""
+    short, n_s, n_l = (pix[:, 1:2], H, W) if H <= W else (pix[:, 0:1], W, H)
+    narrow = TOL_PX * (n_s - 1) / max(n_l - 1, 1)
+    c = short
+    band = ((c >= -TOL_PX - 1e-9) & (c <= -narrow + 1e-9)) | ((c >= n_s - 1 + narrow - 1e-9) & (c <= n_s - 1 + TOL_PX + 1e-9))
+    return band | ((z - EPS_DEPTH).abs() < 1e-9)
+
+
+@pytest.mark.parametrize("seed,scale,H,W", [(0, 0.05, 9, 13), (1, 0.2, 16, 12), (2, 0.3, 24, 40), (3, 0.15, 7, 30)])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_literal_and_fused_warps_agree_on_random_inputs(seed, scale, H, W, dtype):
+    src, depth, vec, K = random_problem(B=3, C=3, H=H, W=W, seed=seed, scale=scale, dtype=dtype)
+    T = g.pose_vec_to_mat(vec)
+    w_lit, v_lit = g.inverse_warp(src, depth, T, K)
+    w_fus, v_fus = g.inverse_warp_fused(src, depth, T, K)
+    both = (v_lit * v_fus).bool().expand_as(w_lit)
+    assert both.float().mean() > 0.05
+    atol = 1e-5 if dtype == torch.float32 else 1e-10
+    torch.testing.assert_close(w_fus[both], w_lit[both], rtol=0, atol=atol)
+    differ = v_lit != v_fus
+    if dtype == torch.float64:
+        # in float64 a disagreement is only allowed inside the documented tolerance band
+        pix, z = g.project(g.depth_to_points(depth, torch.linalg.inv(K)), K, T)
+        assert not (differ & ~_in_band(pix, z, H, W)).any()
+    else:
+        assert differ.float().mean() < 0.01   # float32 rounding near the border (as against numpy above)
+
+
+def test_validity_of_the_two_warps_differs_only_in_the_documented_band():
+    """A shift of -0.0007 px along the shorter axis (rows): inside the literal warp's tolerance
+    (0.001 px on both axes), outside the fused warp's (0.001 px * (H-1)/(W-1) = 0.0001 px on rows)."""
+    H, W, Z, f = 5, 41, 4.0, 30.0
+    K = torch.tensor([[[f, 0.0, 20.0], [0.0, f, 2.0], [0.0, 0.0, 1.0]]], dtype=torch.float64)
+    T = torch.eye(4, dtype=torch.float64)[None].clone()
+    T[0, 1, 3] = -0.0007 * Z / f                      # v_s = v_t - 0.0007
+    src = torch.rand(1, 1, H, W, dtype=torch.float64)
+    depth = torch.full((1, 1, H, W), Z, dtype=torch.float64)
+    _, v_lit = g.inverse_warp(src, depth, T, K)
+    _, v_fus = g.inverse_warp_fused(src, depth, T, K)
+    assert (v_lit == 1).all()
+    assert (v_fus[..., 0, :] == 0).all() and (v_fus[..., 1:, :] == 1).all()
+    # a shift of -0.00005 px is inside both boxes; -0.002 px is outside both
+    for shift, row0 in ((-0.00005, 1.0), (-0.002, 0.0)):
+        T[0, 1, 3] = shift * Z / f
+        for warp in WARPS.values():
+            valid = warp(src, depth, T, K)[1]
+            assert (valid[..., 0, :] == row0).all() and (valid[..., 1:, :] == 1).all()
+
+
+def test_literal_and_fused_warps_agree_on_the_miniature_dataset(mini_root):
+    """Real files: test-drive frames, their ground-truth depth and the ground-truth relative pose."""
+    from ganvo_lite.data import kitti, splits
+    from ganvo_lite.fileio import read_png
+
+    entries = splits.read_split(mini_root / "splits" / "eigen_test_files.txt")
+    drive_name = splits.drives_of(entries)[0]
+    drive = kitti.RawDrive(mini_root / "raw", *drive_name.split("/"))
+    poses = torch.from_numpy(drive.poses())
+    K = torch.from_numpy(drive.K()).float()[None]
+    targets = [i for i in range(1, len(drive) - 1) if drive.depth_path(i).is_file()][::25][:3]
+    assert targets
+
+    def image(i):
+        return torch.from_numpy(read_png(drive.image_path(i))).permute(2, 0, 1).float().div(255.0)[None]
+
+    for t in targets:
+        depth = torch.from_numpy(drive.depth(t))[None, None].float().clamp(min=0.5)  # sky (0) as far-ish
+        for s in (t - 1, t + 1):
+            T = (torch.linalg.inv(poses[s]) @ poses[t]).float()[None]
+            w_lit, v_lit = g.inverse_warp(image(s), depth, T, K)
+            w_fus, v_fus = g.inverse_warp_fused(image(s), depth, T, K)
+            both = (v_lit * v_fus).bool().expand_as(w_lit)
+            assert both.float().mean() > 0.5
+            torch.testing.assert_close(w_fus[both], w_lit[both], rtol=0, atol=1e-4)
+            assert (v_lit != v_fus).float().mean() < 1e-3

@@ -1,13 +1,13 @@
-"""Benchmark section ``warp``: median time of :func:`ganvo_lite.geometry.inverse_warp`.
+"""Benchmark section ``warp``: median times of the two inverse warps of :mod:`ganvo_lite.geometry`,
+:func:`~ganvo_lite.geometry.inverse_warp` (the literal four steps of eq. 2-3) and
+:func:`~ganvo_lite.geometry.inverse_warp_fused` (the same result, fused; what training calls).
 
-Rows (batch 4, 3 x 128 x 416, float32, on ``ctx.device`` with the harness's thread count):
+Rows per warp (batch 4, 3 x 128 x 416, float32, on ``ctx.device`` with the harness's thread count):
 
-- forward under ``torch.no_grad()`` (target on 2 CPU cores: <= 2.5 ms);
+- forward under ``torch.no_grad()`` (fused target on 2 CPU cores: <= 2.5 ms);
 - forward with autograd recording (the training path: depth and pose require gradients);
 - forward + backward to the depth map and the 6-vector pose (``pose_vec_to_mat`` inside, as in training),
-  driven by a fixed upstream gradient so that no loss computation is timed;
-- the same forward built from the separate teaching steps ``depth_to_points`` -> ``project`` ->
-  ``bilinear_sample`` (unfused), for comparison with the fused version.
+  driven by a fixed upstream gradient so that no loss computation is timed.
 """
 from __future__ import annotations
 
@@ -30,39 +30,34 @@ def _inputs(device: torch.device, size: tuple[int, int]):
     return [x.to(device) for x in (src, depth, vec, K)]
 
 
+WARPS = {"inverse_warp": geometry.inverse_warp, "inverse_warp_fused": geometry.inverse_warp_fused}
+
+
 def run(ctx: BenchContext) -> list[dict]:
     size = (32, 104) if ctx.quick else (H, W)
     src, depth, vec, K = _inputs(ctx.device, size)
     T = geometry.pose_vec_to_mat(vec)
-    K_inv = torch.linalg.inv(K)
     shape = f"{B}x3x{size[0]}x{size[1]}"
-
-    def forward():
-        with torch.no_grad():
-            return geometry.inverse_warp(src, depth, T, K)
-
     depth_p = depth.clone().requires_grad_(True)
     vec_p = vec.clone().requires_grad_(True)
-
     upstream = torch.rand(src.shape, generator=torch.Generator().manual_seed(1)).to(ctx.device)
+    rows = []
+    for name, warp in WARPS.items():
+        def forward(warp=warp):
+            with torch.no_grad():
+                return warp(src, depth, T, K)
 
-    def forward_autograd():
-        return geometry.inverse_warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
+        def forward_autograd(warp=warp):
+            return warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
 
-    def forward_backward():
-        warped, _ = geometry.inverse_warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
-        torch.autograd.backward(warped, upstream)
-        depth_p.grad = vec_p.grad = None
+        def forward_backward(warp=warp):
+            warped, _ = warp(src, depth_p, geometry.pose_vec_to_mat(vec_p), K)
+            torch.autograd.backward(warped, upstream)
+            depth_p.grad = vec_p.grad = None
 
-    def composed():
-        with torch.no_grad():
-            pix, z = geometry.project(geometry.depth_to_points(depth, K_inv), K, T)
-            warped, inside = geometry.bilinear_sample(src, pix)
-            return warped, inside * (z >= geometry.MIN_DEPTH)
-
-    return [
-        {"name": f"inverse_warp forward {shape} no_grad", **time_call(forward, ctx)},
-        {"name": f"inverse_warp forward {shape} with autograd", **time_call(forward_autograd, ctx)},
-        {"name": f"inverse_warp forward+backward {shape} (depth, pose)", **time_call(forward_backward, ctx)},
-        {"name": f"unfused steps forward {shape} no_grad", **time_call(composed, ctx)},
-    ]
+        rows += [
+            {"name": f"{name} forward {shape} no_grad", **time_call(forward, ctx)},
+            {"name": f"{name} forward {shape} with autograd", **time_call(forward_autograd, ctx)},
+            {"name": f"{name} forward+backward {shape} (depth, pose)", **time_call(forward_backward, ctx)},
+        ]
+    return rows
