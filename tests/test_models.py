@@ -176,6 +176,70 @@ def test_pose_net_structure(mini_models):
     assert pose.out.out_features == 6
 
 
+def test_pose_temporal_none_has_no_lstm_and_no_mixing():
+    """The ``pose_temporal="none"`` ablation: no LSTM, the linear layer reads the CNN feature directly, and
+    each source's output depends on its own pair only (changing source 0 leaves output 1 unchanged)."""
+    cfg = ModelConfig.preset("mini").replace(pose_temporal="none")
+    pose = PoseRegressor(cfg).eval()
+    assert not any(isinstance(m, nn.LSTM) for m in pose.modules())
+    assert pose.out.in_features == cfg.pose_channels[-1] and pose.out.out_features == 6
+    snip = torch.rand(2, 3, 3, 64, 208)
+    changed = snip.clone()
+    changed[:, 0] = torch.rand(2, 3, 64, 208)
+    with torch.no_grad():
+        a, b = pose(snip), pose(changed)
+    assert torch.equal(a[:, 1], b[:, 1]) and not torch.allclose(a[:, 0], b[:, 0])
+    with pytest.raises(ValueError, match="pose_temporal"):
+        ModelConfig(pose_temporal="gru")
+
+
+@pytest.mark.parametrize("temporal", ["lstm", "none"])
+def test_pose_translation_and_rotation_scales(temporal):
+    """Hand case: with a zero output weight and a bias of ones, the net returns exactly the two scales,
+    ``[pose_scale] * 3 + [pose_rot_scale] * 3`` for every source."""
+    cfg = ModelConfig.preset("mini").replace(pose_scale=0.02, pose_rot_scale=0.3, pose_temporal=temporal)
+    pose = PoseRegressor(cfg).eval()
+    with torch.no_grad():
+        pose.out.weight.zero_()
+        pose.out.bias.fill_(1.0)
+        out = pose(torch.rand(1, 5, 3, 64, 208))
+    want = torch.tensor([0.02] * 3 + [0.3] * 3).expand(1, 4, 6)
+    assert torch.allclose(out, want, rtol=0, atol=1e-7)
+    with pytest.raises(ValueError, match="pose_rot_scale"):
+        ModelConfig(pose_rot_scale=0.0)
+
+
+@pytest.mark.parametrize("changes", [{}, {"pose_temporal": "none"}, {"pose_rot_scale": 0.1, "pose_scale": 0.02}])
+def test_pose_variants_reload_through_load_models(tmp_path, changes):
+    """Every pose variant's checkpoint rebuilds through ``load_models`` with identical outputs."""
+    from ganvo_lite.config import Config
+    from ganvo_lite.training.checkpoint import FORMAT, load_models, save_checkpoint
+
+    cfg = Config.preset("mini")
+    cfg.model = cfg.model.replace(**changes)
+    nets = build_models(cfg.model)
+    path = tmp_path / "variant.pt"
+    save_checkpoint(path, {"format": FORMAT, "config": cfg.to_dict(),
+                           "models": {k: m.state_dict() for k, m in nets.items()}})
+    loaded, loaded_cfg = load_models(path, "cpu")
+    assert loaded_cfg.model == cfg.model
+    snip = torch.rand(1, 3, 3, 64, 208)
+    with torch.no_grad():
+        assert torch.equal(loaded["pose"](snip), nets["pose"].eval()(snip))
+
+
+def test_config_without_new_pose_fields_keeps_the_old_network():
+    """A checkpoint config written before ``pose_temporal`` / ``pose_rot_scale`` existed (no such keys)
+    rebuilds the network it was trained with: two LSTMs and one scale 0.01 for all six outputs."""
+    d = ModelConfig.preset("kitti").to_dict()
+    for key in ("pose_temporal", "pose_rot_scale"):
+        d.pop(key)
+    d["pose_scale"] = 0.01
+    cfg = ModelConfig.from_dict(d)
+    assert cfg.pose_temporal == "lstm" and cfg.pose_rot_scale == 0.01
+    assert torch.equal(PoseRegressor(cfg).output_scale, torch.full((6,), 0.01))
+
+
 # ---------------------------------------------------------------------------------------- gradients
 @pytest.mark.parametrize("preset", ["mini", "kitti"])
 def test_backward_reaches_every_parameter(preset):

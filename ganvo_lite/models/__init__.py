@@ -4,13 +4,16 @@
   (strided convs in E, fractional-strided convs in G, BN everywhere but the outputs, ReLU + tanh in G).
 - :class:`Discriminator` D: image -> patch logits ``(B, 1, H/16, W/16)``; strided convs, BN, LeakyReLU.
 - :class:`PoseRegressor`: snippet ``(B, N, 3, H, W)`` -> ``(B, N-1, 6)`` T_tgt_to_src; a CNN over
-  (target, source) pairs with a global average, then two stacked LSTMs over the sources in temporal order.
+  (target, source) pairs with a global average, then two stacked LSTMs over the sources in temporal order
+  (``pose_temporal="none"``: the LSTM-free ablation, SfMLearner's pose CNN).
 
 Deviations from the paper (all settings of :class:`ModelConfig`, see its comments): U-Net skips E -> G and
 four output scales (``skips``, ``num_scales``; needed for unsupervised depth to learn at our budget),
 LeakyReLU in E (``enc_activation``), 1x1 output convolutions (``out_kernel``), a crop after each transposed
-convolution for sizes that are not multiples of 2^7, widths chosen for a CPU inference budget, and the
-pose CNN's global average pooling (a regressor, not part of the GAN).
+convolution for sizes that are not multiples of 2^7, widths chosen for a CPU inference budget, the
+pose CNN reading (target, source) pairs with a global average pooling (a regressor, not part of the GAN)
+and the LSTMs reading the sequence of pair features, and separate output scales for the pose's translation
+and rotation (``pose_scale``, ``pose_rot_scale``; why: :mod:`ganvo_lite.models.pose`).
 
 >>> from ganvo_lite.models import ModelConfig, build_models
 >>> nets = build_models(ModelConfig.preset("mini"))

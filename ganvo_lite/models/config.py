@@ -2,10 +2,12 @@
 
 Every default has a comment saying what it controls and why it has that value. Two presets:
 
-- ``"kitti"``: paper size. E has a DispNet-like width (32-64-128-256-512-512-512) so the depth network is
-  comparable to the SfMLearner / GANVO generation of models; it is laid out to run in well under 27 ms
-  per 128x416 image on 2 CPU cores (see ``ganvo_lite/benchmarks/models.py``).
-- ``"mini"``: about a quarter of the width, for training at 64x208 (or 128x416) on 2 CPU cores in minutes.
+- ``"kitti"``: paper size. E's widths are DispNet's down to 1/16 (32-64-128-256), then 256 for the three
+  deepest stages (DispNet: 512; see ``enc_channels``), so the depth network is comparable to the
+  SfMLearner / GANVO generation of models; it is laid out to run in well under 27 ms per 128x416 image on
+  2 CPU cores (see ``ganvo_lite/benchmarks/models.py``).
+- ``"mini"``: E 16-16-32-64-128-128-128 (half the width or less, two convolutions per stage from the third),
+  D and the pose CNN at half width, for training at 64x208 (or 128x416) on 2 CPU cores in minutes.
 
 ``ModelConfig.to_dict()`` / ``ModelConfig.from_dict()`` round-trip through plain Python types, which is what
 checkpoints store (``torch.load(weights_only=True)`` accepts them).
@@ -81,9 +83,16 @@ class ModelConfig:
     pose_batch_norm: bool = True
     # Hidden size of each of the two stacked LSTMs.
     lstm_hidden: int = 256
-    # The 6 outputs per source are multiplied by this, so training starts near identity motion
-    # (translation ~1 cm-equivalent, rotation ~0.5 degree) instead of random large motions.
+    # Temporal model over the N-1 pair features: "lstm" (the paper: two stacked LSTMs) or "none" (an
+    # ablation, not GANVO: each pair's CNN feature goes straight to the linear output, SfMLearner's pose CNN).
+    pose_temporal: str = "lstm"
+    # The 3 translation outputs per source are multiplied by this, so training starts near identity motion
+    # (translation ~1 cm-equivalent at init) instead of random large motions (SfMLearner: 0.01).
     pose_scale: float = 0.01
+    # The same for the 3 rotation outputs (radians). 0.01 = SfMLearner's single scale. A separate value
+    # is a deviation from the paper: see the pose module's docstring (issue 11) for why rotation must be
+    # the cheaper explanation of sideways image motion than translation.
+    pose_rot_scale: float = 0.01
 
     # ---- all networks --------------------------------------------------------------------------------
     # Run the convolutions in channels-last (NHWC) memory layout: on CPU oneDNN is about 2x faster for
@@ -127,6 +136,10 @@ class ModelConfig:
             raise ValueError(f"need 0 < min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
         if self.enc_activation not in ("leaky_relu", "relu"):
             raise ValueError(f"enc_activation must be 'leaky_relu' or 'relu', got {self.enc_activation!r}")
+        if self.pose_temporal not in ("lstm", "none"):
+            raise ValueError(f"pose_temporal must be 'lstm' or 'none', got {self.pose_temporal!r}")
+        if not (self.pose_scale > 0 and self.pose_rot_scale > 0):
+            raise ValueError(f"pose_scale and pose_rot_scale must be > 0, got {self.pose_scale}, {self.pose_rot_scale}")
         if len(self.pose_kernels) != len(self.pose_channels):
             raise ValueError(f"pose_kernels and pose_channels must have the same length, got "
                              f"{len(self.pose_kernels)}, {len(self.pose_channels)}")

@@ -6,8 +6,22 @@ set of weights serves every N; it ends in a global average over space, which giv
 same length at any image size (the paper: "not limited to any specific image size at test time"). The N-1
 pair features form a sequence, in the sources' temporal order, that two stacked LSTMs read; at each step a
 linear output layer gives the 6 numbers ``[tx, ty, tz, rx, ry, rz]`` of ``T_tgt_to_src`` (Euler angles,
-radians), in total the paper's 6*(N-1) output channels. The outputs are scaled by ``pose_scale`` (0.01) so
-training starts near identity motion.
+radians), in total the paper's 6*(N-1) output channels. The translation outputs are scaled by
+``pose_scale`` and the rotation outputs by ``pose_rot_scale`` so training starts near identity motion.
+
+Why two scales (deviation from SfMLearner's single 0.01, measured on the miniature data, issue 11): a yaw
+``r`` and a sideways translation ``tx`` both shift the image sideways, by about ``f*r`` and ``f*tx/Z``. The
+depth net starts at a mid-range disparity, Z ~ 0.2 depth units, so with one scale s a unit of the raw
+translation output moves the image ``s/0.2 = 5x`` more than a unit of the raw rotation output: gradient
+descent explains turns with the cheaper ``tx``. The committed model (one scale 0.01) shows exactly this on
+the training drives (0003, 0016, 0027): its ``tx`` correlates 0.87 with the true yaw (the true ``tx`` and
+yaw: -0.21) while its yaw reaches 0.21 of the truth (least-squares slope), and the photometric loss with
+the model's own depth is 0.057 for the true pose (translation scaled to the model's) against 0.093 for
+its own: the loss prefers the right rotation; the parameterisation steers away from it. A larger
+``pose_rot_scale`` than ``pose_scale`` makes rotation the cheaper explanation.
+
+``pose_temporal = "none"`` (an ablation, not GANVO) replaces the two LSTMs by nothing: each pair's CNN
+feature goes straight through the linear output layer, as in SfMLearner's pose CNN.
 
 The no-pooling/no-fully-connected rules are DCGAN's rules for the GAN (E, G, D); this network is a regressor
 and uses both where they make it size-independent.
@@ -39,10 +53,15 @@ class PoseRegressor(nn.Module):
             layers.append(nn.ReLU(inplace=True))
             c_in = c_out
         self.cnn = nn.Sequential(*layers)
-        self.lstm1 = nn.LSTM(c_in, cfg.lstm_hidden, batch_first=True)
-        self.lstm2 = nn.LSTM(cfg.lstm_hidden, cfg.lstm_hidden, batch_first=True)
-        self.out = nn.Linear(cfg.lstm_hidden, 6)
-        self.pose_scale = float(cfg.pose_scale)
+        self.temporal = cfg.pose_temporal
+        if self.temporal == "lstm":
+            self.lstm1 = nn.LSTM(c_in, cfg.lstm_hidden, batch_first=True)
+            self.lstm2 = nn.LSTM(cfg.lstm_hidden, cfg.lstm_hidden, batch_first=True)
+            c_in = cfg.lstm_hidden
+        self.out = nn.Linear(c_in, 6)
+        # per-output scale [t, t, t, r, r, r]: a buffer, so it moves with .to(device) (not a weight: not saved)
+        scale = torch.tensor([cfg.pose_scale] * 3 + [cfg.pose_rot_scale] * 3)
+        self.register_buffer("output_scale", scale, persistent=False)
         self.channels_last = bool(cfg.channels_last)
         if self.channels_last:
             self.cnn.to(memory_format=torch.channels_last)
@@ -82,7 +101,8 @@ class PoseRegressor(nn.Module):
         if snippet.shape[1] < 3 or snippet.shape[1] % 2 == 0:
             raise ValueError(f"snippet must hold an odd number N >= 3 of frames (target = centre), "
                              f"got shape {tuple(snippet.shape)}")
-        f = self.pair_features(snippet)  # (B, N-1, C)
-        h1, _ = self.lstm1(f)  # (B, N-1, hidden)
-        h2, _ = self.lstm2(h1)  # (B, N-1, hidden)
-        return self.out(h2).float() * self.pose_scale  # (B, N-1, 6), float32 also under autocast
+        h = self.pair_features(snippet)  # (B, N-1, C)
+        if self.temporal == "lstm":
+            h, _ = self.lstm1(h)  # (B, N-1, hidden)
+            h, _ = self.lstm2(h)  # (B, N-1, hidden)
+        return self.out(h).float() * self.output_scale  # (B, N-1, 6), float32 also under autocast
