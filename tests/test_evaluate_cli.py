@@ -116,13 +116,17 @@ def test_evaluate_cli_depth_only_cap50_without_scaling(tiny_root, checkpoint, tm
     assert not (out / "pose_results.json").exists() and not (out / "figures").exists()
 
 
-def test_evaluate_cli_bad_checkpoint(tiny_root, tmp_path):
+def test_evaluate_cli_bad_checkpoint(tiny_root, tmp_path, capsys):
     from ganvo_lite.errors import CheckpointError
 
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
+    # the CLI prints the project's error as one line naming the file and exits 1; --debug re-raises it
+    assert main(["evaluate", "--checkpoint", str(bad), "--data", str(tiny_root), "--task", "depth"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "bad.pt" in err and "\n" not in err
     with pytest.raises(CheckpointError, match="bad.pt"):
-        main(["evaluate", "--checkpoint", str(bad), "--data", str(tiny_root), "--task", "depth"])
+        main(["evaluate", "--checkpoint", str(bad), "--data", str(tiny_root), "--task", "depth", "--debug"])
 
 
 def test_pose_vectors_from_cached_frames_match_the_window_dataset(tiny_root, checkpoint):
