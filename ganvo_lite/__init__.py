@@ -5,11 +5,6 @@ stays cheap and one broken optional piece never hides the others.
 """
 from __future__ import annotations
 
-import random
-
-import numpy as np
-import torch
-
 __version__ = "0.1.0"
 
 __all__ = ["__version__", "set_seed"]
@@ -17,6 +12,12 @@ __all__ = ["__version__", "set_seed"]
 
 def set_seed(seed: int) -> None:
     """Seed python's ``random``, numpy and torch (CPU and every CUDA device) with ``seed``."""
+    # imported here so that ``import ganvo_lite`` (and ``python -m ganvo_lite --help``) stays light
+    import random
+
+    import numpy as np
+    import torch
+
     if not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
     random.seed(seed)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Iterator
 
@@ -15,6 +15,22 @@ import cv2
 import numpy as np
 
 from .errors import DataFormatError
+
+
+def _create_temporary(path: Path) -> tuple[int, str]:
+    """A new, empty file beside ``path``: ``(fd, name)``.
+
+    Created with ``os.open(..., 0o666)`` so that the kernel applies the process umask (0644 under the
+    usual 022, as for any file ``open`` creates); ``tempfile.mkstemp`` would make it 0600 whatever the
+    umask, and ``os.replace`` keeps that mode on the final file.
+    """
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    while True:
+        tmp = os.path.join(path.parent, f".{path.name}.{secrets.token_hex(4)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
 
 
 @contextlib.contextmanager
@@ -26,7 +42,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _create_temporary(path)
     try:
         with os.fdopen(fd, mode) as f:
             yield f

@@ -1,4 +1,8 @@
-"""Process-level settings for the command line (``python -m ganvo_lite ...``).
+"""Process-level settings, applied where a run starts (the command line), never by constructing an object.
+
+:func:`configure_torch` sets torch's CPU thread count and flush-denormal mode: ``train`` and ``demo``
+call it with the config's ``train.threads``; tests and notebooks call it themselves when they want it.
+:func:`tune_cpu_allocator` fixes glibc's malloc thresholds; only ``bench`` applies it (below).
 
 CPU tensors of a few MB are allocated with glibc's ``malloc``. By default glibc gives freed memory at
 the top of its heap back to the operating system once more than about twice the largest recently freed
@@ -8,7 +12,8 @@ pattern or not, depending on the heap's layout: measured on the course machines,
 batch 4, 128x416 took either ~2.4 ms (0 page faults per call) or ~4.2 ms (~1200 page faults per call)
 from one process to the next. Fixing glibc's two thresholds removes the second mode. This is the
 no-dependency version of PyTorch's usual CPU advice (use jemalloc or tcmalloc); it is a process-wide
-setting, so only the command line applies it. Set ``GANVO_MALLOC_TUNING=0`` to leave malloc alone.
+setting, applied only by ``bench``, where it was measured to matter; for training it was measured not to
+(mini step 0.130 vs 0.131 s). Set ``GANVO_MALLOC_TUNING=0`` to leave malloc alone.
 """
 from __future__ import annotations
 
@@ -25,6 +30,25 @@ _M_MMAP_THRESHOLD = -3
 MMAP_THRESHOLD_BYTES = 32 * 2**20
 #: free memory kept at the top of the heap before any is returned to the OS
 TRIM_THRESHOLD_BYTES = 256 * 2**20
+
+
+def configure_torch(threads: int = 0, flush_denormal: bool = True) -> None:
+    """Process-wide torch CPU settings for a run.
+
+    Args:
+        threads: torch intra-op CPU threads (``torch.set_num_threads``); 0 leaves torch's default.
+        flush_denormal: flush subnormal floats (|x| < 1.2e-38) to zero. They appear e.g. in Adam's second
+            moments of D's tiny gradients and run ~10x slower on x86 CPUs: measured 2.0 s -> 0.21 s per
+            mini GAN step on 2 cores. It changes no result that matters, so the CLI always applies it.
+    """
+    import torch  # here, not at module level: the CLI imports this module before parsing --help
+
+    if threads < 0:
+        raise ValueError(f"threads must be >= 0, got {threads}")
+    if threads > 0:
+        torch.set_num_threads(threads)
+    if flush_denormal:
+        torch.set_flush_denormal(True)
 
 
 def tune_cpu_allocator() -> bool:

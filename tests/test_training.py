@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from ganvo_lite.config import Config, LossConfig
+from ganvo_lite.config import Config, ConfigError, LossConfig
 from ganvo_lite.errors import CheckpointError, NonFiniteLossError
 from ganvo_lite.training import (DepthCollapseError, ResumableSampler, Trainer, load_checkpoint, load_models,
                                  save_checkpoint)
@@ -58,7 +58,7 @@ def test_cli_set_overrides_fields_with_types():
                                                   "data.pose_sequences=[\"09\"]", "train.amp=bf16"])
     assert cfg.loss.gan is False and cfg.train.lr == 1e-3 and cfg.loss.beta == 0.5
     assert cfg.data.pose_sequences == ["09"] and cfg.train.amp == "bf16"
-    with pytest.raises(SystemExit, match="no field"):
+    with pytest.raises(ConfigError, match="no field"):
         apply_overrides(Config.preset("mini"), ["loss.nope=1"])
 
 

@@ -9,9 +9,10 @@ from __future__ import annotations
 import statistics
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-import torch
+if TYPE_CHECKING:
+    import torch
 
 #: sections in the order they are run and printed
 SECTIONS = ("warp", "models", "training", "data")
@@ -28,6 +29,9 @@ class BenchContext:
 
 def _sync(device: torch.device) -> None:
     if device.type == "cuda":
+        # imported here: ``bench --help`` imports this package for SECTIONS and must not load torch
+        import torch
+
         torch.cuda.synchronize(device)
 
 
@@ -48,14 +52,21 @@ def time_call(fn: Callable[[], object], ctx: BenchContext, repeats: int | None =
 
 
 def format_table(rows: list[dict]) -> str:
-    """Rows as an aligned text table: section, name, median/min/max ms or value + unit."""
-    lines = [f"{'section':<9} {'name':<52} {'median':>10} {'min':>10} {'max':>10}  unit"]
+    """Rows as an aligned text table: section, name, median/min/max ms or value + unit.
+
+    Every column is as wide as its longest cell (header included), so no cell overflows into the next.
+    """
+    header = ["section", "name", "median", "min", "max", "unit"]
+    cells = [header]
     for r in rows:
         if "median_ms" in r:
-            lines.append(f"{r['section']:<9} {r['name']:<52} {r['median_ms']:>10.2f} {r['min_ms']:>10.2f}"
-                         f" {r['max_ms']:>10.2f}  ms")
+            cells.append([r["section"], r["name"], f"{r['median_ms']:.2f}", f"{r['min_ms']:.2f}",
+                          f"{r['max_ms']:.2f}", "ms"])
         else:
             value = r["value"]
-            text = f"{value:>10.4g}" if isinstance(value, float) else f"{value!s:>10}"
-            lines.append(f"{r['section']:<9} {r['name']:<52} {text} {'':>10} {'':>10}  {r.get('unit', '')}")
-    return "\n".join(lines)
+            text = f"{value:.4g}" if isinstance(value, float) else str(value)
+            cells.append([r["section"], r["name"], text, "", "", r.get("unit", "")])
+    widths = [max(len(c[i]) for c in cells) for i in range(len(header))]
+    left = {0, 1, 5}  # text columns; numbers are right-aligned
+    return "\n".join("  ".join(c.ljust(w) if i in left else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths)))
+                     .rstrip() for row in cells)

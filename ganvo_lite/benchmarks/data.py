@@ -29,6 +29,12 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from ..data import kitti
+from ..data.dataset import SnippetDataset, collate_snippets
+from ..data.splits import list_drives
+from ..data.synthetic import ensure_mini
+from ..fileio import read_png, write_png
+from ..prepare import PreparedSnippetDataset, prepare_kitti_raw
 from . import BenchContext
 
 KITTI_HW = (375, 1242)
@@ -43,10 +49,6 @@ def _synthetic_frames(n: int, rng: np.random.Generator) -> list[np.ndarray]:
 
 
 def _mini_frames(n: int, k: int) -> list[np.ndarray]:
-    from ..data.splits import list_drives
-    from ..data.synthetic import ensure_mini
-    from ..fileio import read_png
-
     raw = Path(ensure_mini()) / "raw"
     drive = raw / list_drives(raw)[k]
     paths = sorted((drive / "image_02" / "data").glob("*.png"))[:n]
@@ -55,9 +57,6 @@ def _mini_frames(n: int, k: int) -> list[np.ndarray]:
 
 def write_fixture(root: Path, n_frames: int, quick: bool) -> list[str]:
     """Two 375x1242 raw drives (calibration, OXTS at 10 m/s so no frame is static) under ``root``."""
-    from ..data import kitti
-    from ..fileio import write_png
-
     date = "2011_09_26"
     K_small = np.array([[241.0, 0.0, 208.0], [0.0, 241.0, 64.0], [0.0, 0.0, 1.0]])
     sx, sy = KITTI_HW[1] / 416, KITTI_HW[0] / 128
@@ -90,8 +89,6 @@ def _throughput(dataset, workers: int, repeats: int) -> tuple[float, float]:
     """Median snippets/s of full DataLoader passes (one untimed pass first), and the median process CPU
     time per snippet in ms (meaningful for ``workers=0`` only: workers' CPU time is not counted). CPU time
     hardly depends on what else runs on the machine, wall time does."""
-    from ..data.dataset import collate_snippets
-
     loader = DataLoader(dataset, batch_size=BATCH, shuffle=False, num_workers=workers,
                         collate_fn=collate_snippets, persistent_workers=workers > 0)
     rates, cpu = [], []
@@ -116,9 +113,6 @@ def _rows(name: str, dataset, workers: int, repeats: int) -> list[dict]:
 
 
 def run(ctx: BenchContext) -> list[dict]:
-    from ..data.dataset import SnippetDataset
-    from ..prepare import PreparedSnippetDataset, prepare_kitti_raw
-
     # one torch thread, as in DataLoader workers (PyTorch sets 1 there): the rows then measure the loading
     # itself, not torch's intra-op threads competing for the cores (which made workers=0 up to 4x slower
     # on a busy 2-core machine)
@@ -147,9 +141,6 @@ def run(ctx: BenchContext) -> list[dict]:
         for w in worker_counts:
             rows += _rows(f"SnippetDataset raw {KITTI_HW[0]}x{KITTI_HW[1]} (resize)", raw, w, repeats)
     if not ctx.quick:
-        from ..data.splits import list_drives
-        from ..data.synthetic import ensure_mini
-
         mini_raw = Path(ensure_mini()) / "raw"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

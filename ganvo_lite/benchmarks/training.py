@@ -8,16 +8,15 @@ from __future__ import annotations
 
 import torch
 
+from .. import set_seed
 from ..config import Config
+from ..losses import BetaEstimator
+from ..models import build_models
+from ..training import make_optimisers, train_step
 from . import BenchContext, time_call
 
 
 def _step_fn(preset: str, batch: int, size: tuple[int, int], ctx: BenchContext):
-    from .. import set_seed
-    from ..losses import BetaEstimator
-    from ..models import build_models
-    from ..training import make_optimisers, train_step
-
     cfg = Config.preset(preset)
     cfg.train.amp = "none"
     set_seed(0)
@@ -39,7 +38,7 @@ def _step_fn(preset: str, batch: int, size: tuple[int, int], ctx: BenchContext):
 
 
 def run(ctx: BenchContext) -> list[dict]:
-    torch.set_flush_denormal(True)  # as in training (subnormals slow CPU Adam/D steps ~10x)
+    """Timing rows; the ``bench`` command has set flush-denormal as ``train`` does (ganvo_lite.runtime)."""
     if ctx.quick:
         cases = [("mini", 2, (32, 96))]
     else:

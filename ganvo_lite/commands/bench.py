@@ -1,16 +1,25 @@
-"""``python -m ganvo_lite bench``: median timings of the pieces, as a table and as JSON."""
+"""``python -m ganvo_lite bench``: median timings of the pieces, as a table and as JSON.
+
+The JSON report says when and under what conditions the numbers were taken: an ISO-8601 timestamp,
+the machine without its name (CPU count, torch threads, torch version, platform), and the 1/5/15-minute
+load average at start and end (a busy machine explains a slow row). Before measuring, the command sets
+torch's threads and flush-denormal mode as ``train`` does, and fixes glibc's malloc thresholds
+(:func:`ganvo_lite.runtime.tune_cpu_allocator`; measured: ``inverse_warp`` 2.4 vs 4.2 ms from one
+process to the next without it). Only this command tunes malloc: for training steps it was measured not
+to matter (0.130 vs 0.131 s per mini step).
+"""
 from __future__ import annotations
 
 import argparse
+import datetime
 import importlib
 import json
+import os
 import platform
+import sys
 from pathlib import Path
 
-import torch
-
-from ..benchmarks import SECTIONS, BenchContext, format_table
-from ..fileio import atomic_write
+from ..benchmarks import SECTIONS
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,12 +32,41 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", type=Path, default=None, help="also write the rows to this JSON file")
 
 
+def _load_average() -> list[float] | None:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):  # not on Windows
+        return None
+
+
+def machine_info() -> dict:
+    """What the timings depend on, without the host name: CPUs, torch build and threads, platform."""
+    import torch
+
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = os.cpu_count()
+    return {"cpu_count": os.cpu_count(), "cpus_usable": usable, "torch_threads": torch.get_num_threads(),
+            "torch": torch.__version__, "python": platform.python_version(), "system": platform.system(),
+            "machine": platform.machine(), "processor": platform.processor()}
+
+
 def run(args: argparse.Namespace) -> int:
+    import torch
+
+    from ..benchmarks import BenchContext, format_table
+    from ..fileio import atomic_write
+    from ..runtime import configure_torch, tune_cpu_allocator
+
+    malloc_tuned = tune_cpu_allocator()
+    started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    load_start = _load_average()
     if args.device == "auto":
         device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     else:
         device = torch.device(args.device)
-    torch.set_num_threads(args.threads)
+    configure_torch(args.threads, flush_denormal=True)
     ctx = BenchContext(device=device, repeats=args.repeats, threads=args.threads, quick=args.quick)
     names = [s.strip() for s in args.sections.split(",") if s.strip()]
     unknown = sorted(set(names) - set(SECTIONS))
@@ -40,13 +78,19 @@ def run(args: argparse.Namespace) -> int:
         rows.extend(dict(section=name, **row) for row in module.run(ctx))
     print(format_table(rows))
     report = {
+        "timestamp": started,
+        "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "device": str(device),
         "device_name": torch.cuda.get_device_name(device) if device.type == "cuda" else platform.processor(),
         "torch": torch.__version__,
         "threads": args.threads,
         "repeats": args.repeats,
-        # glibc malloc thresholds fixed by the command line (ganvo_lite.runtime); False: library defaults
-        "malloc_tuned": bool(getattr(args, "malloc_tuned", False)),
+        "quick": args.quick,
+        # glibc malloc thresholds fixed by this command (ganvo_lite.runtime); False: library defaults
+        "malloc_tuned": malloc_tuned,
+        "machine": machine_info(),
+        "load_average": {"start": load_start, "end": _load_average()},  # 1, 5, 15 min
+        "command": [Path(sys.executable).name, "-m", "ganvo_lite", *getattr(args, "argv", [])],
         "rows": rows,
     }
     text = json.dumps(report, indent=2)

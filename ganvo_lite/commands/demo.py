@@ -1,11 +1,17 @@
 """``python -m ganvo_lite demo``: the whole course in one command, on the miniature dataset.
 
-1. makes the miniature dataset if needed (``ensure_mini``, about a minute the first time);
-2. trains the ``mini`` preset for a few minutes on the CPU, with a progress bar;
+1. makes the miniature dataset if needed (``ensure_mini``, with a progress bar while it renders);
+2. trains the ``mini`` preset for a fixed number of steps (default :data:`DEMO_STEPS`, the budget of the
+   committed model and of the learning test) on the CPU, with a progress bar whose total is those steps;
+   ``--minutes`` adds an optional wall-time limit;
 3. evaluates on the held-out sequences and prints a table: ours vs a constant (median-scaled) depth
-   and the straight constant-speed / zero-motion priors for the 5-frame ATE;
+   and the zero-motion / straight constant-speed priors, with every metric that
+   :func:`ganvo_lite.training.validation.validate` returns;
 4. writes ``depth.png`` (image / predicted / ground-truth depth), ``trajectory.png`` (sequence 09 top
    view, scale-aligned), ``metrics.json`` and the run (``checkpoint.pt``, ``log.csv``) into ``--out``.
+
+A run that a time limit stopped before :data:`MIN_STEPS_TO_LEARN` steps has not learnt yet: the table
+says so instead of presenting its numbers. Ctrl-C saves a checkpoint and prints the ``--resume`` command.
 """
 from __future__ import annotations
 
@@ -13,35 +19,75 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
+from .train import resume_command
+
+#: default training steps: the committed model (data/checkpoints/ganvo_mini.pt) and the learning test
+#: (tests/test_learning.py) are 1000-step runs; eight measured runs reached abs_rel 0.19-0.24 there
+DEMO_STEPS = 1000
+#: below this many steps a run is not a result: depth starts constant and needs ~300-400 steps to spread
+#: (the collapse guard's warm-up, 400 in the mini preset); an 88-step run measured abs_rel 0.511, worse
+#: than the constant-depth baseline (0.488), while 600 steps gave 0.24
+MIN_STEPS_TO_LEARN = 500
+
+COLUMNS = {"ours": "ganvo_lite (ours)", "constant_depth": "constant depth (median)", "zero_motion": "zero motion",
+           "constant_speed": "straight constant speed"}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("outputs/demo"), help="output folder (default outputs/demo)")
-    p.add_argument("--minutes", type=float, default=4.5, help="training wall time in minutes (default 4.5)")
-    p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps instead (default: time)")
+    p.add_argument("--steps", "--max-steps", dest="steps", type=int, default=DEMO_STEPS,
+                   help=f"training steps (default {DEMO_STEPS}: the committed model's and the learning test's "
+                        "budget; about 3.5 min on 2 idle cores)")
+    p.add_argument("--minutes", type=float, default=None,
+                   help="optional wall-time limit in minutes; a run it stops before "
+                        f"{MIN_STEPS_TO_LEARN} steps is reported as not a result")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: the mini preset's 2)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out (after Ctrl-C) instead of training from scratch")
     p.add_argument("--data", default=None, help="miniature dataset root (default: made under data/mini)")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="skip training: evaluate this checkpoint (e.g. data/checkpoints/ganvo_mini.pt)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def results_table(ours: dict, base: dict) -> str:
-    """Rows: ours and the baselines; columns: depth metrics and 5-frame ATE per sequence (pooled)."""
-    seqs = sorted(k[4:] for k in ours if k.startswith("ate_"))
-    cols = ["abs_rel", "sq_rel", "rmse", "a1"] + [f"ate_{s}" for s in seqs] + ["ate"]
-    rows = {"ganvo_lite (ours)": ours, "constant depth (median)": base.get("constant_depth", {}),
-            "zero motion": base.get("zero_motion", {}), "straight constant speed": base.get("constant_speed", {})}
-    w = max(len(n) for n in rows) + 2
-    lines = ["".ljust(w) + "".join(f"{c:>10}" for c in cols), "-" * (w + 10 * len(cols))]
-    for name, r in rows.items():
-        lines.append(name.ljust(w) + "".join(f"{r[c]:>10.3f}" if c in r else f"{'-':>10}" for c in cols))
+def _fmt(value) -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:.4f}" if 0 < abs(value) < 0.1 else f"{value:.3f}"
+
+
+def results_table(ours: dict, base: dict, not_a_result: str | None = None) -> str:
+    """One row per metric (every key of ``ours``, in its order, then any the baselines add), one column
+    for ours and each baseline; ``-`` where a column has no such metric. With ``not_a_result`` (why),
+    our column is left empty and the reason is printed under the table instead of numbers."""
+    cols = {name: (ours if name == "ours" else base.get(name, {})) for name in COLUMNS}
+    metrics = [k for k in ours if k != "step"]
+    metrics += [k for col in cols.values() for k in col if k not in metrics and k != "step"]
+    cells = [["metric", *COLUMNS.values()]]
+    for m in metrics:
+        row = [m]
+        for name, col in cols.items():
+            if name == "ours" and not_a_result:
+                row.append("n/a")
+            else:
+                row.append(_fmt(col[m]) if m in col else "-")
+        cells.append(row)
+    widths = [max(len(r[i]) for r in cells) for i in range(len(cells[0]))]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+             for r in cells]
+    lines.insert(1, "-" * len(lines[0]))
+    if not_a_result:
+        lines.append(f"ganvo_lite (ours): NOT A RESULT: {not_a_result}")
     return "\n".join(lines)
 
 
 def write_figures(models, val_sets, cfg, out: Path, device) -> list[Path]:
     """``depth.png`` (4 held-out frames) and ``trajectory.png`` (sequence 09, 5-frame snippets chained)."""
+    import numpy as np
+
     from .. import evaluation as ev
     from .. import viz
     from ..training.validation import predict_depths, predict_snippet_poses
@@ -64,51 +110,92 @@ def write_figures(models, val_sets, cfg, out: Path, device) -> list[Path]:
     return written
 
 
-def run(args: argparse.Namespace) -> int:
+def _ensure_mini(quiet: bool) -> Path:
+    """The miniature dataset, rendered first if needed (a progress bar while it renders)."""
+    from ..data.synthetic import ensure_mini
+
+    return ensure_mini()
+
+
+def demo_config(args: argparse.Namespace):
     from ..config import Config
+
+    cfg = Config.preset("mini")
+    cfg.train.seed = args.seed
+    if args.data is not None:
+        cfg.data.root = str(args.data)
+    cfg.train.max_steps = args.steps
+    cfg.train.max_minutes = args.minutes or 0.0
+    if args.threads is not None:
+        cfg.train.threads = args.threads
+    return cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import CheckpointError, TrainingInterrupted
     from ..fileio import atomic_write
-    from ..training import Trainer, load_models
+    from ..runtime import configure_torch
+    from ..training import CHECKPOINT_NAME, Trainer, load_models
+    from ..training.data import build_val_sets
     from ..training.validation import baselines, validate
 
+    if args.steps < 1:
+        raise SystemExit(f"demo: --steps must be >= 1, got {args.steps}")
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     if args.data is None:
-        from ..data.synthetic import ensure_mini
-
-        print("miniature dataset:", ensure_mini())
+        print("miniature dataset:", _ensure_mini(args.quiet))
+    not_a_result = None
     if args.checkpoint is not None:
         models, cfg = load_models(args.checkpoint, "cpu")
         cfg.data.root = "" if args.data is None else str(args.data)  # not the training machine's folder
-        from ..training.data import build_val_sets
-
+        configure_torch(cfg.train.threads if args.threads is None else args.threads)
         val_sets, device = build_val_sets(cfg), "cpu"
-    else:
-        cfg = Config.preset("mini")
-        cfg.train.seed = args.seed
-        if args.data is not None:
-            cfg.data.root = str(args.data)
-        cfg.train.max_minutes = 0.0 if args.max_steps else args.minutes
-        if args.max_steps:
-            cfg.train.max_steps = args.max_steps
-        if (out / "checkpoint.pt").exists():
-            (out / "checkpoint.pt").unlink()  # the demo always trains from scratch
-        for name in ("log.csv", "val.csv"):
-            (out / name).unlink(missing_ok=True)
-        trainer = Trainer(cfg, out, quiet=args.quiet)
-        budget = f"{args.max_steps} steps" if args.max_steps else f"{args.minutes:g} min"
-        print(f"training the mini preset ({cfg.data.height}x{cfg.data.width}, batch {cfg.train.batch_size}) "
-              f"for {budget} ...")
-        ours = {k: v for k, v in trainer.fit().items() if k != "step"}  # fit ends with a validation
-        print(f"trained {trainer.step} steps in {trainer.wall_time:.0f} s")
-        models, val_sets, device = trainer.models, trainer.val_sets, trainer.device
-    if args.checkpoint is not None:
         ours = validate(models, val_sets, cfg, device)
+        trained, steps = f"checkpoint {args.checkpoint}", None
+    else:
+        cfg = demo_config(args)
+        ckpt = out / CHECKPOINT_NAME
+        if args.resume and not ckpt.is_file():
+            raise CheckpointError(ckpt, "not found, nothing to --resume; run the demo without --resume")
+        if not args.resume:  # the demo trains from scratch
+            for name in (CHECKPOINT_NAME, "log.csv", "val.csv"):
+                (out / name).unlink(missing_ok=True)
+        # process-wide torch settings for this run; flush-denormal keeps CPU steps fast (ganvo_lite.runtime)
+        configure_torch(cfg.train.threads, flush_denormal=True)
+        trainer = Trainer(cfg, out, quiet=args.quiet)
+        if args.resume:
+            trainer.resume()
+            print(f"resumed from {ckpt} at step {trainer.step}")
+        limit = f", or {args.minutes:g} min, whichever comes first" if args.minutes else ""
+        print(f"training the mini preset ({cfg.data.height}x{cfg.data.width}, batch {cfg.train.batch_size}, "
+              f"{cfg.train.threads or 'default'} threads) for {args.steps} steps{limit} ...")
+        try:
+            ours = {k: v for k, v in trainer.fit().items() if k != "step"}  # fit ends with a validation
+        except TrainingInterrupted as stop:
+            print(f"\ninterrupted at step {stop.step}; saved {stop.checkpoint}\n"
+                  f"resume with: {resume_command(getattr(args, 'argv', None))}", flush=True)
+            return 130
+        print(f"trained {trainer.step} steps in {trainer.wall_time:.0f} s")
+        steps = trainer.step
+        trained = f"{steps} of {args.steps} steps"
+        if steps < MIN_STEPS_TO_LEARN:
+            if steps < args.steps:
+                not_a_result = (f"the --minutes {args.minutes:g} limit stopped training after {steps} of "
+                                f"{args.steps} steps; at least {MIN_STEPS_TO_LEARN} are needed to learn on this "
+                                "data. Run again without --minutes (or with a larger limit).")
+            else:
+                not_a_result = (f"only {steps} steps were asked for (--steps); at least {MIN_STEPS_TO_LEARN} "
+                                f"are needed to learn on this data (default {DEMO_STEPS}).")
+        models, val_sets, device = trainer.models, trainer.val_sets, trainer.device
     base = baselines(val_sets, cfg.data.ate_length)
     print()
-    print("held-out miniature sequences (depth: Eigen crop, cap 80 m, median-scaled; ATE: 5-frame snippets)")
-    print(results_table(ours, base))
+    print(f"held-out miniature sequences ({trained}; depth: Garg crop, cap 80 m, median-scaled; "
+          "ATE: 5-frame snippets)")
+    print(results_table(ours, base, not_a_result))
     figures = write_figures(models, val_sets, cfg, out, device)
     with atomic_write(out / "metrics.json", "w") as f:
-        json.dump({"ours": ours, "baselines": base}, f, indent=2)
+        json.dump({"ours": ours, "baselines": base, "steps": steps, "result": not_a_result is None,
+                   "not_a_result": not_a_result}, f, indent=2)
     print("\nwrote " + ", ".join(str(p) for p in [*figures, out / "metrics.json"]))
     return 0

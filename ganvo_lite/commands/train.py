@@ -10,74 +10,80 @@ Examples::
     python -m ganvo_lite train --preset kitti --data /data/cs_prepared --out runs/cs               # CS + K:
     python -m ganvo_lite train --preset kitti --data /data/kitti_prepared --out runs/cs_k --init-from runs/cs/checkpoint.pt
 
-``--set section.field=value`` changes any field of :class:`ganvo_lite.config.Config` (values are read as
-JSON when they parse, e.g. ``true``, ``3``, ``[64, 208]``, else as strings).
+``--set section.field=value`` changes any field of :class:`ganvo_lite.config.Config`; the value is parsed
+to the field's type (:meth:`Config.apply_overrides`): ``loss.gan=false``, ``train.lr=1e-4``,
+``loss.beta=auto``, ``data.pose_sequences=09,10``. What does not parse is an error naming the key.
+
+Ctrl-C stops after the current step, saves ``OUT/checkpoint.pt`` and prints the command that resumes
+(exit status 130).
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
+import shlex
+import sys
 from pathlib import Path
 
 from ..config import PRESETS, Config
+from ..errors import CheckpointError
+
+CHECKPOINT_NAME = "checkpoint.pt"  # = ganvo_lite.training.CHECKPOINT_NAME (not imported: that loads torch)
+
+
+def _preset_defaults(field: str) -> str:
+    """``"mini 1e-3, kitti 2e-4"``: a TrainConfig field's value in each preset, for the help texts."""
+    return ", ".join(f"{name} {getattr(Config.preset(name).train, field):g}" for name in PRESETS)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", choices=PRESETS, default="mini", help="starting configuration (default: mini)")
     p.add_argument("--data", default=None, help="dataset root (default: the miniature dataset, made if needed)")
     p.add_argument("--out", required=True, type=Path, help="run directory: checkpoint.pt, log.csv, val.csv")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt (exact resume)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from OUT/checkpoint.pt (exact resume); an error if there is none")
     p.add_argument("--init-from", type=Path, default=None, metavar="CKPT",
                    help="start from the network weights of CKPT (fresh optimisers and step 0), e.g. "
                         "Cityscapes pretraining before KITTI fine-tuning; ignored when --resume resumes")
-    p.add_argument("--max-steps", type=int, default=None, help="total optimiser steps (preset default otherwise)")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help=f"total optimiser steps (preset default: {_preset_defaults('max_steps')})")
     p.add_argument("--max-minutes", type=float, default=None, help="stop (and checkpoint) after this wall time")
-    p.add_argument("--batch-size", type=int, default=None, help="snippets per step and process")
-    p.add_argument("--lr", type=float, default=None, help="Adam learning rate of E/G/pose (default 2e-4)")
+    p.add_argument("--batch-size", type=int, default=None,
+                   help=f"snippets per step and process (preset default: {_preset_defaults('batch_size')})")
+    p.add_argument("--lr", type=float, default=None,
+                   help=f"Adam learning rate of E/G/pose (preset default: {_preset_defaults('lr')})")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--device", default=None, help="auto (default), cpu, cuda, cuda:N, mps")
+    p.add_argument("--threads", type=int, default=None,
+                   help=f"torch CPU threads, 0 = torch's default (preset default: {_preset_defaults('threads')})")
     p.add_argument("--amp", choices=("none", "bf16", "fp16"), default=None, help="mixed precision")
     p.add_argument("--workers", type=int, default=None, help="DataLoader worker processes (default 0)")
     p.add_argument("--pin-memory", action="store_true", help="page-locked batches (GPU)")
-    p.add_argument("--ckpt-every", type=int, default=None, help="steps between checkpoints")
-    p.add_argument("--val-every", type=int, default=None, help="steps between validations (0 = only at the end)")
-    p.add_argument("--log-every", type=int, default=None, help="steps between log rows")
+    p.add_argument("--ckpt-every", type=int, default=None,
+                   help=f"steps between checkpoints (preset default: {_preset_defaults('ckpt_every')})")
+    p.add_argument("--val-every", type=int, default=None,
+                   help=f"steps between validations, 0 = only at the end (preset default: "
+                        f"{_preset_defaults('val_every')})")
+    p.add_argument("--log-every", type=int, default=None,
+                   help=f"steps between log rows (preset default: {_preset_defaults('log_every')})")
     p.add_argument("--no-gan", action="store_true", help="drop D and L_d (plain view-reconstruction training)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override any config field, e.g. loss.ssim_weight=0.85 (repeatable)")
+                   help="override any config field, e.g. loss.ssim_weight=0.85 (repeatable; parsed to the "
+                        "field's type)")
     p.add_argument("--config", type=Path, default=None, help="start from a config.json of an earlier run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def apply_overrides(cfg: Config, assignments: list[str]) -> Config:
-    """Apply ``section.field=value`` strings to ``cfg`` (in place) and return it."""
-    for item in assignments:
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise SystemExit(f"train: --set expects SECTION.FIELD=VALUE, got {item!r}")
-        key, raw = item.split("=", 1)
-        section_name, field_name = key.split(".", 1)
-        section = getattr(cfg, section_name, None)
-        if section is None or not dataclasses.is_dataclass(section):
-            raise SystemExit(f"train: unknown config section {section_name!r} (model, loss, train, data)")
-        if field_name not in {f.name for f in dataclasses.fields(section)}:
-            raise SystemExit(f"train: {section_name} has no field {field_name!r}")
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        current = getattr(section, field_name)
-        if isinstance(current, tuple) and isinstance(value, list):
-            value = tuple(value)
-        elif isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        setattr(section, field_name, value)
-    return cfg
+    """Apply ``section.field=value`` strings to ``cfg`` in place (:meth:`Config.apply_overrides`)."""
+    return cfg.apply_overrides(assignments)
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
     if args.config is not None:
-        cfg = Config.from_dict(json.loads(Path(args.config).read_text()))
+        if not args.config.is_file():
+            raise FileNotFoundError(2, "no such config file (--config)", str(args.config))
+        cfg = Config.from_dict(json.loads(args.config.read_text()))
     else:
         cfg = Config.preset(args.preset)
     t = cfg.train
@@ -85,9 +91,9 @@ def config_from_args(args: argparse.Namespace) -> Config:
         cfg.data.root = str(args.data)
     for name, attr in (("max_steps", "max_steps"), ("max_minutes", "max_minutes"), ("batch_size", "batch_size"),
                        ("lr", "lr"), ("seed", "seed"), ("device", "device"), ("amp", "amp"),
-                       ("workers", "num_workers"), ("ckpt_every", "ckpt_every"), ("val_every", "val_every"),
-                       ("log_every", "log_every")):
-        value = getattr(args, name)
+                       ("threads", "threads"), ("workers", "num_workers"), ("ckpt_every", "ckpt_every"),
+                       ("val_every", "val_every"), ("log_every", "log_every")):
+        value = getattr(args, name, None)
         if value is not None:
             setattr(t, attr, value)
     if args.pin_memory:
@@ -97,16 +103,32 @@ def config_from_args(args: argparse.Namespace) -> Config:
     return apply_overrides(cfg, args.set)
 
 
+def resume_command(argv: list[str] | None) -> str:
+    """The command line that continues this run: the same arguments plus ``--resume``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--resume" not in argv:
+        argv.append("--resume")
+    return shlex.join([Path(sys.executable).name, "-m", "ganvo_lite", *argv])
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..training import CHECKPOINT_NAME, Trainer
+    from ..errors import TrainingInterrupted
+    from ..runtime import configure_torch
+    from ..training import Trainer
 
     cfg = config_from_args(args)
     ckpt = args.out / CHECKPOINT_NAME
     if ckpt.is_file() and not args.resume:
-        raise SystemExit(f"train: {ckpt} exists; pass --resume to continue it or choose another --out")
+        raise CheckpointError(ckpt, "exists; pass --resume to continue that run, or choose another --out")
+    if args.resume and not ckpt.is_file():
+        raise CheckpointError(ckpt, "not found, nothing to --resume; run without --resume to start a new run")
+    # process-wide settings belong to the run, not to Trainer (a notebook kernel keeps its own); flushing
+    # subnormals must stay on here: it makes a CPU GAN step ~10x faster (ganvo_lite.runtime)
+    configure_torch(cfg.train.threads, flush_denormal=True)
     trainer = Trainer(cfg, args.out, quiet=args.quiet)
     rank0 = trainer.rank == 0
-    if args.resume and trainer.resume():
+    if args.resume:
+        trainer.resume()
         if rank0:
             print(f"resumed from {ckpt} at step {trainer.step}"
                   + (f" (--init-from {args.init_from} applied when this run started)" if args.init_from else ""))
@@ -114,12 +136,19 @@ def run(args: argparse.Namespace) -> int:
         trainer.init_from(args.init_from)
         if rank0:
             print(f"network weights from {args.init_from}; optimisers and step start fresh")
-    metrics = trainer.fit()
+    try:
+        metrics = trainer.fit()
+    except TrainingInterrupted as stop:
+        if rank0:
+            print(f"\ninterrupted at step {stop.step}; saved {stop.checkpoint}\n"
+                  f"resume with: {resume_command(getattr(args, 'argv', None))}", flush=True)
+        return 130
+    finally:
+        if trainer.distributed:
+            import torch.distributed as dist  # only under torchrun
+            dist.destroy_process_group()
     if rank0:
         print(f"finished at step {trainer.step} ({trainer.wall_time:.0f} s of training); checkpoint {ckpt}")
         if metrics:
             print("held-out: " + ", ".join(f"{k}={v:.4f}" for k, v in metrics.items() if k != "step"))
-    if trainer.distributed:
-        import torch.distributed as dist
-        dist.destroy_process_group()
     return 0

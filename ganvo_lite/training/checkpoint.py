@@ -16,7 +16,9 @@ A checkpoint is a plain dict (only tensors, numbers, strings, lists and dicts, s
 from __future__ import annotations
 
 import os
+import pickle
 import random
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -51,12 +53,26 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         raise CheckpointError(path, "checkpoint file not found")
     try:
         state = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # corrupt, truncated, or containing non-tensor pickled objects
-        raise CheckpointError(path, f"cannot be read as a ganvo_lite checkpoint ({type(exc).__name__}: {exc})") from exc
+    except Exception as exc:  # truncated/corrupt, or holding pickled python objects
+        raise CheckpointError(path, _unreadable(path, exc)) from exc
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise CheckpointError(path, f"not a ganvo_lite checkpoint (format {found!r}, expected {FORMAT!r})")
     return state
+
+
+def _unreadable(path: Path, exc: Exception) -> str:
+    """Why ``torch.load`` failed, in our words (torch's own text talks about miniz and pickling options)."""
+    size = path.stat().st_size
+    if size == 0:
+        return "empty file (0 bytes): the write never finished; use another checkpoint or train again"
+    if not zipfile.is_zipfile(path):  # torch.save writes a zip archive; a cut-off copy lacks its directory
+        return (f"truncated or corrupt ({size} bytes, not a complete checkpoint archive): re-copy the file or use "
+                "another checkpoint")
+    if isinstance(exc, pickle.UnpicklingError):
+        return ("holds python objects besides tensors, numbers, strings, lists and dicts, which "
+                "torch.load(weights_only=True) refuses; it was not written by ganvo_lite")
+    return f"cannot be read as a checkpoint ({type(exc).__name__}: {' '.join(str(exc).split())[:200]})"
 
 
 def check_state_dict(path, name: str, stored: dict, module: torch.nn.Module) -> None:

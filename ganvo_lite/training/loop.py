@@ -8,6 +8,11 @@
 * ``val.csv`` — one row per validation (held-out abs_rel, 5-frame ATE);
 * ``config.json`` — the run's config (also stored inside every checkpoint).
 
+Ctrl-C during ``fit()`` (SIGINT, in the main thread) stops after the step in progress, saves the
+checkpoint of that whole step and raises :class:`ganvo_lite.errors.TrainingInterrupted`; a second
+Ctrl-C interrupts at once (the last periodic checkpoint stays). The trainer sets no process-wide torch
+state (threads, flush-denormal): :func:`ganvo_lite.runtime.configure_torch` does, where a run starts.
+
 Exact resume: a checkpoint holds the weights, both optimisers, the beta estimator, the python/numpy/
 torch RNG states, the step, and the position in the data order (epoch + batches consumed). The data
 order of epoch ``e`` is a permutation drawn from ``seed + e`` (``DistributedSampler.set_epoch``), so a
@@ -19,30 +24,37 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
+import sys
+import threading
 import time
 import warnings
 from pathlib import Path
 from typing import Any
 
 import torch
+# part of every torch build (is_available() is False where it is compiled out); used only when world > 1
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel as DDP
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
+from tqdm.auto import tqdm
 
 from .. import losses, set_seed
 from ..config import Config
+from ..errors import CheckpointError, ConfigError, DepthCollapseError, TrainingInterrupted
 from ..fileio import atomic_write
-from .checkpoint import FORMAT, load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from ..models import build_models
+from .checkpoint import FORMAT, load_checkpoint, load_weights, rng_state, save_checkpoint, set_rng_state
+from .data import build_train_set, build_val_sets
 from .step import make_optimisers, train_step
+from .validation import validate as validate_models
 
 __all__ = ["Trainer", "DepthCollapseError", "ResumableSampler", "select_device", "init_distributed",
            "CHECKPOINT_NAME"]
 
 CHECKPOINT_NAME = "checkpoint.pt"
 LOG_FIELDS = ["step", "epoch", "time_s", "loss", "l_g", "l_adv", "l_disc", "beta", "d_real", "d_fake",
-              "depth_spread", "trans"]
-
-
-class DepthCollapseError(RuntimeError):
-    """The depth map became (nearly) constant: log-depth spread stayed below the threshold."""
+              "d_gap", "d_acc_real", "d_acc_fake", "depth_spread", "trans"]
 
 
 class ResumableSampler(DistributedSampler):
@@ -85,8 +97,6 @@ def init_distributed() -> tuple[int, int, int]:
 
     Backend: NCCL when CUDA is available, gloo otherwise (CPU). Single process: ``(0, 1, 0)``.
     """
-    import torch.distributed as dist
-
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
         return 0, 1, 0
@@ -120,30 +130,19 @@ class Trainer:
 
     def __init__(self, cfg: Config, out_dir: str | os.PathLike, train_set: Dataset | None = None,
                  val_sets: dict | None = None, quiet: bool = False, models: dict | None = None):
-        from ..models import build_models
-        from .data import build_train_set, build_val_sets
-
         self.cfg = cfg
         self.out_dir = Path(out_dir)
         self.quiet = quiet
         self.rank, self.world, self.local_rank = init_distributed()
         self.distributed = self.world > 1
         self.device = select_device(cfg.train.device, self.local_rank)
-        if cfg.train.threads > 0:
-            torch.set_num_threads(cfg.train.threads)
-        # Subnormal floats (|x| < 1.2e-38, e.g. in Adam's second moments of D's tiny gradients) run
-        # ~10x slower on x86 CPUs; flushing them to zero changes no result that matters and keeps a
-        # GAN step at the cost of a plain one (measured: 2.0 s -> 0.21 s per mini step on 2 cores).
-        torch.set_flush_denormal(True)
         if cfg.train.amp not in ("none", "bf16", "fp16"):
-            raise ValueError(f"train.amp must be 'none', 'bf16' or 'fp16', got {cfg.train.amp!r}")
+            raise ConfigError(f"train.amp must be 'none', 'bf16' or 'fp16', got {cfg.train.amp!r}")
         set_seed(cfg.train.seed)  # same initial weights on every rank (DDP also broadcasts rank 0's)
         models = build_models(cfg.model) if models is None else models
         self.models = {k: m.to(self.device) for k, m in models.items()}
         self.step_models = self.models
         if self.distributed:
-            from torch.nn.parallel import DistributedDataParallel as DDP
-
             ids = [self.device.index] if self.device.type == "cuda" else None
             self.step_models = {k: DDP(m, device_ids=ids) for k, m in self.models.items()}
         self.opts = make_optimisers(self.models, cfg)
@@ -154,8 +153,8 @@ class Trainer:
         self.val_sets = val_sets
         self.sampler = ResumableSampler(self.train_set, self.world, self.rank, cfg.train.seed)
         if len(self.sampler) // cfg.train.batch_size == 0:
-            raise ValueError(f"the training set has {len(self.train_set)} snippets, fewer than one batch of "
-                             f"{cfg.train.batch_size} per rank ({self.world} ranks)")
+            raise ConfigError(f"the training set has {len(self.train_set)} snippets, fewer than one batch of "
+                              f"{cfg.train.batch_size} per rank ({self.world} ranks); lower train.batch_size")
         self.step = 0
         self.epoch = 0
         self.batch_in_epoch = 0
@@ -163,6 +162,7 @@ class Trainer:
         self.metrics: dict[str, float] = {}
         self.history: list[dict] = []   # the log rows of this process (for notebooks)
         self._low_spread = 0
+        self._interrupt_requested = False
 
     # ---------------------------------------------------------------- state
     @property
@@ -186,8 +186,6 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        from .checkpoint import load_weights
-
         load_weights(self.checkpoint_path, state, self.models)
         self.opts.gen.load_state_dict(state["optimizers"]["gen"])
         if self.opts.disc is not None and state["optimizers"]["disc"]:
@@ -215,11 +213,9 @@ class Trainer:
             return False
         state = load_checkpoint(path, map_location=self.device)
         if state.get("inference_only"):
-            from ..errors import CheckpointError
             raise CheckpointError(path, "is an inference-only export (no optimiser state); it cannot be resumed")
         stored = Config.from_dict(state["config"])
         if stored.to_dict()["model"] != self.cfg.to_dict()["model"]:
-            from ..errors import CheckpointError
             raise CheckpointError(path, "checkpoint was trained with another model config; "
                                         "use a new --out directory or the same preset")
         self.load_state_dict(state)
@@ -236,8 +232,6 @@ class Trainer:
         must match this run's architecture key by key and shape by shape (:class:`CheckpointError`
         naming the file otherwise); only allowed before the first step.
         """
-        from .checkpoint import load_weights
-
         if self.step != 0:
             raise ValueError(f"init_from must be called before training starts (this run is at step {self.step})")
         path = Path(path)
@@ -247,8 +241,6 @@ class Trainer:
         """Copy rank 0's BatchNorm statistics to every rank (DDP syncs weights, not running stats)."""
         if not self.distributed:
             return
-        import torch.distributed as dist
-
         for m in self.models.values():
             for b in m.buffers():
                 dist.broadcast(b, 0)
@@ -282,11 +274,9 @@ class Trainer:
     # ---------------------------------------------------------------- validation
     def validate(self) -> dict[str, float]:
         """Held-out metrics with the current weights (rank 0; others get ``{}``)."""
-        from .validation import validate
-
         if self.rank != 0 or not self.val_sets:
             return {}
-        metrics = validate(self.models, self.val_sets, self.cfg, self.device)
+        metrics = validate_models(self.models, self.val_sets, self.cfg, self.device)
         for m in self.models.values():
             m.train()
         return metrics
@@ -302,9 +292,8 @@ class Trainer:
                           persistent_workers=False)
 
     def _should_stop(self, start: float, max_minutes: float) -> bool:
-        stop = max_minutes > 0 and (time.perf_counter() - start) / 60 >= max_minutes
-        if self.distributed:  # rank 0's clock decides for everybody
-            import torch.distributed as dist
+        stop = self._interrupt_requested or max_minutes > 0 and (time.perf_counter() - start) / 60 >= max_minutes
+        if self.distributed:  # rank 0's clock (and Ctrl-C) decides for everybody
             flag = torch.tensor([1.0 if stop else 0.0], device=self.device if self.device.type == "cuda" else "cpu")
             dist.broadcast(flag, 0)
             stop = bool(flag.item())
@@ -326,9 +315,9 @@ class Trainer:
 
     def fit(self, max_steps: int | None = None, max_minutes: float | None = None) -> dict[str, float]:
         """Train until ``max_steps`` total steps (default ``cfg.train.max_steps``) or ``max_minutes`` of
-        this call; checkpoint at the end. Returns the last validation metrics (``{}`` if none ran)."""
-        from tqdm.auto import tqdm
+        this call; checkpoint at the end. Returns the last validation metrics (``{}`` if none ran).
 
+        Ctrl-C: saves the checkpoint of the last whole step, then raises :class:`TrainingInterrupted`."""
         t = self.cfg.train
         max_steps = t.max_steps if max_steps is None else max_steps
         max_minutes = t.max_minutes if max_minutes is None else max_minutes
@@ -341,6 +330,8 @@ class Trainer:
         last = start
         bar = tqdm(total=max_steps, initial=self.step, desc="train", unit="step", dynamic_ncols=True,
                    disable=self.quiet or self.rank != 0)
+        self._interrupt_requested = False
+        previous_handler = self._catch_sigint()
         try:
             while self.step < max_steps:
                 for batch in self._loader():
@@ -376,9 +367,13 @@ class Trainer:
                     continue
                 break
         finally:
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
             bar.close()
             if writer is not None:
                 writer.close()
+        if self._interrupt_requested:  # the loop saved this step's checkpoint; no final validation
+            raise TrainingInterrupted(self.step, self.checkpoint_path if self.rank == 0 else None)
         if self.val_sets and (not self.metrics or self.metrics.get("step") != self.step):
             self._run_validation(writer=None)
             self.save()
@@ -393,13 +388,29 @@ class Trainer:
                 for k, v in metrics.items():
                     writer.add_scalar(f"val/{k}", v, self.step)
         if self.distributed:
-            import torch.distributed as dist
             dist.barrier()
+
+    def _catch_sigint(self):
+        """Make the first Ctrl-C a request to stop after the current step; returns the previous handler
+        (``None`` where none can be installed: outside the main thread)."""
+        if threading.current_thread() is not threading.main_thread():
+            return None
+
+        def request_stop(signum, frame):
+            if self._interrupt_requested:  # second Ctrl-C: stop now, the last periodic checkpoint stays
+                raise KeyboardInterrupt
+            self._interrupt_requested = True
+            if self.rank == 0:
+                print("\nCtrl-C: stopping after this step and saving a checkpoint (Ctrl-C again to abort)",
+                      file=sys.stderr, flush=True)
+
+        return signal.signal(signal.SIGINT, request_stop)
 
     def _tensorboard(self):
         if self.rank != 0:
             return None
         try:
+            # optional: TensorBoard is not a dependency; without it the CSV logs are the record
             from torch.utils.tensorboard import SummaryWriter
         except Exception:  # tensorboard not installed: CSV logs only
             return None
