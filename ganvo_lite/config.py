@@ -16,6 +16,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from .errors import ConfigError
 from .models.config import ModelConfig
 
 __all__ = ["LossConfig", "TrainConfig", "DataConfig", "Config", "PRESETS", "ConfigError", "parse_value"]
@@ -177,10 +178,6 @@ class Config:
 
 
 _SECTIONS = ("model", "loss", "train", "data")
-
-
-class ConfigError(ValueError):
-    """A configuration value or key that cannot be used (e.g. from ``--set`` or a ``config.json``)."""
 
 
 _TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
