@@ -199,7 +199,7 @@ def test_resume_after_deleting_a_drive(raw_root, tmp_path):
 def test_resume_after_interruption(raw_root, tmp_path, monkeypatch):
     root, _ = raw_root
     out = tmp_path / "out"
-    real_write = prep._write_frame
+    real_write = prep.units.write_frame
     calls = {"n": 0}
 
     def failing_write(path, img):
@@ -208,7 +208,7 @@ def test_resume_after_interruption(raw_root, tmp_path, monkeypatch):
             raise KeyboardInterrupt("simulated interruption")
         real_write(path, img)
 
-    monkeypatch.setattr(prep, "_write_frame", failing_write)
+    monkeypatch.setattr(prep.units, "write_frame", failing_write)
     with pytest.raises(KeyboardInterrupt):
         prep.prepare_kitti_raw(root, out, "eigen", progress=False)
     folders = [prep.raw_folder_name(d) for d in TRAIN_DRIVES]
@@ -217,7 +217,7 @@ def test_resume_after_interruption(raw_root, tmp_path, monkeypatch):
     assert not prep.is_prepared(out)                          # no manifest: the run did not finish
     first = _mtimes(out / folders[0])
 
-    monkeypatch.setattr(prep, "_write_frame", real_write)
+    monkeypatch.setattr(prep.units, "write_frame", real_write)
     s = prep.prepare_kitti_raw(root, out, "eigen", progress=False)
     assert s.skipped == [folders[0]] and s.written == folders[1:]
     assert _mtimes(out / folders[0]) == first
@@ -401,3 +401,24 @@ def test_train_command_reads_a_prepared_folder(raw_root, tmp_path):
     assert ckpt["step"] == 2
     rows = (run / "log.csv").read_text().splitlines()
     assert len(rows) >= 3 and "nan" not in rows[-1].lower()
+
+
+@pytest.mark.parametrize("dataset,expected", [("kitti-raw", "image_02/data"), ("kitti-odometry", "image_2"),
+                                              ("cityscapes", "leftImg8bit_sequence")])
+def test_root_without_input_frames_is_an_error(tmp_path, capsys, dataset, expected):
+    """Issue 13 item 3: an empty (or wrong) root must not 'succeed' with 0 frames written."""
+    root = tmp_path / "empty_root"
+    root.mkdir()
+    (root / "unrelated.txt").write_text("not a dataset\n")
+    call = {"kitti-raw": prep.prepare_kitti_raw, "kitti-odometry": prep.prepare_kitti_odometry,
+            "cityscapes": prep.prepare_cityscapes}[dataset]
+    with pytest.raises(DataFormatError) as err:
+        call(root, tmp_path / "out", progress=False)
+    assert err.value.path == str(root)
+    assert "no input frames" in err.value.problem and expected in err.value.problem
+    assert not prep.is_prepared(tmp_path / "out")
+    # the command line: non-zero exit, the error on one line naming the root
+    code = main(["prepare", dataset, "--root", str(root), "--out", str(tmp_path / "out_cli"), "--quiet"])
+    assert code != 0
+    err_lines = [ln for ln in capsys.readouterr().err.splitlines() if str(root) in ln]
+    assert len(err_lines) == 1 and "no input frames" in err_lines[0]

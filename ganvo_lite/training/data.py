@@ -9,7 +9,7 @@ Expected layout under the root (the miniature dataset's, ``python -m ganvo_lite 
 * training: snippets around the frames of ``cfg.data.train_split`` (test drives never appear there),
   resized to ``(height, width)``, augmented; or, when ``cfg.data.root`` is a folder written by
   ``python -m ganvo_lite prepare`` (it has ``prepared.json``), the snippets of its ``train.txt``
-  (:class:`ganvo_lite.prepare.PreparedSnippetDataset`); validation then reads ``cfg.data.val_root``;
+  (:class:`ganvo_lite.data.prepared.PreparedSnippetDataset`); validation then reads ``cfg.data.val_root``;
 * validation, depth: the frames of ``cfg.data.depth_split`` with ground-truth depth at full size:
   ``{"images": (M,3,h,w) tensor at the training size, "gt": list of (H0,W0) arrays}``;
 * validation, pose: the held-out odometry sequences ``cfg.data.pose_sequences`` as whole sequences:
@@ -24,16 +24,17 @@ from pathlib import Path
 import torch
 
 from ..config import Config
+from ..data.dataset import SnippetDataset
+from ..data.prepared import PreparedSnippetDataset, is_prepared
+from ..data.synthetic import ensure_mini
 
-__all__ = ["data_root", "val_data_root", "build_train_set", "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
+__all__ = ["data_root", "val_data_root", "CachedSnippetDataset", "build_train_set", "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
 
 
 def data_root(cfg: Config) -> Path:
     """``cfg.data.root``, or the miniature dataset (rendered on first use) when it is empty."""
     if cfg.data.root:
         return Path(cfg.data.root)
-    from ..data.synthetic import ensure_mini
-
     return Path(ensure_mini())
 
 
@@ -42,51 +43,41 @@ def val_data_root(cfg: Config) -> Path:
     if cfg.data.val_root:
         return Path(cfg.data.val_root)
     root = data_root(cfg)
-    from ..prepare import is_prepared
-
     if is_prepared(root):
         raise ValueError(f"{root} is a prepared folder (training snippets only): set data.val_root to a root "
                          "with raw/, odometry/ and splits/ for validation (e.g. --set data.val_root=...)")
     return root
 
 
-def _cached_dataset_class():
-    from ..data.dataset import SnippetDataset
+class CachedSnippetDataset(SnippetDataset):
+    """:class:`SnippetDataset` that keeps every decoded frame in memory after its first read.
 
-    class CachedSnippetDataset(SnippetDataset):
-        """:class:`SnippetDataset` that keeps every decoded frame in memory after its first read.
+    Decoding three PNGs was most of an item's cost (~12 of ~15 ms at 128x416); the miniature
+    dataset's frames fit in ~130 MB. Cached arrays are read-only, so a later in-place change would
+    fail loudly instead of corrupting the cache. Items stay identical to the uncached dataset's.
+    """
 
-        Decoding three PNGs was most of an item's cost (~12 of ~15 ms at 128x416); the miniature
-        dataset's frames fit in ~130 MB. Cached arrays are read-only, so a later in-place change would
-        fail loudly instead of corrupting the cache. Items stay identical to the uncached dataset's.
-        """
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._frames: dict[str, object] = {}
 
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            self._frames: dict[str, object] = {}
-
-        def _read_frame(self, path, s):
-            key = str(path)
-            img = self._frames.get(key)
-            if img is None:
-                img = super()._read_frame(path, s)
-                img.setflags(write=False)
-                self._frames[key] = img
-            return img
-
-    return CachedSnippetDataset
+    def _read_frame(self, path, s):
+        key = str(path)
+        img = self._frames.get(key)
+        if img is None:
+            img = super()._read_frame(path, s)
+            img.setflags(write=False)
+            self._frames[key] = img
+        return img
 
 
 def build_train_set(cfg: Config):
-    from ..data.dataset import SnippetDataset
-
-    from ..prepare import PreparedSnippetDataset, is_prepared
-
+    """The training snippets of ``cfg.data`` (see the module docstring)."""
     root, d = data_root(cfg), cfg.data
     if is_prepared(root):
         return PreparedSnippetDataset(root, "train", snippet_length=d.snippet_length, size=(d.height, d.width),
                                       augment=d.augment, seed=cfg.train.seed, load_poses=False)
-    klass = _cached_dataset_class() if d.cache_frames else SnippetDataset
+    klass = CachedSnippetDataset if d.cache_frames else SnippetDataset
     return klass.from_kitti_raw(root / "raw", root / d.train_split, snippet_length=d.snippet_length,
                                          size=(d.height, d.width), augment=d.augment, seed=cfg.train.seed,
                                          load_depth=False, load_poses=False)
@@ -100,8 +91,6 @@ def _subsample(n: int, cap: int) -> list[int]:
 
 
 def build_depth_val_set(cfg: Config) -> dict:
-    from ..data.dataset import SnippetDataset
-
     root, d = val_data_root(cfg), cfg.data
     ds = SnippetDataset.from_kitti_raw(root / "raw", root / d.depth_split, snippet_length=1,
                                        size=(d.height, d.width), load_depth=True, load_poses=False)
@@ -112,8 +101,6 @@ def build_depth_val_set(cfg: Config) -> dict:
 
 
 def build_pose_val_set(cfg: Config) -> list[dict]:
-    from ..data.dataset import SnippetDataset
-
     root, d = val_data_root(cfg), cfg.data
     out = []
     for name in d.pose_sequences:
