@@ -14,8 +14,8 @@ trajectory means the same everywhere.
   direct from 5-frame windows) and the full trajectory.
 
 Frames may be a tensor ``(M, 3, h, w)`` or any sequence-like object with ``len()`` and indexing that
-returns ``(3, h, w)`` tensors (e.g. :class:`FrameSource` over a dataset), so a long sequence is read
-and resized a window at a time and never sits in memory at once.
+returns ``(3, h, w)`` tensors (:class:`ImageFiles` over files, :class:`FrameSource` over a dataset), so a
+long sequence is read and resized a window at a time and never sits in memory at once.
 """
 from __future__ import annotations
 
@@ -29,10 +29,11 @@ import numpy as np
 import torch
 
 from . import evaluation as ev
+from .data.dataset import resize_with_intrinsics
 from .errors import DataFormatError
 from .fileio import read_png
 
-__all__ = ["IMAGE_SUFFIXES", "find_images", "read_frame", "load_frames", "resize_frames", "FrameSource",
+__all__ = ["IMAGE_SUFFIXES", "find_images", "read_frame", "load_frames", "resize_frames", "ImageFiles", "FrameSource",
            "predict_depth", "predict_pose_vectors", "predict_snippets", "predict_trajectory"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")  #: what :func:`find_images` picks up in a folder
@@ -114,13 +115,48 @@ def load_frames(paths: Sequence[str | os.PathLike], size: tuple[int, int] | None
             raise DataFormatError(p, f"image is {img.shape[1]}x{img.shape[0]} (WxH) but the sequence's first "
                                      f"image {Path(paths[0]).name} is {sizes[0][1]}x{sizes[0][0]}")
         sizes.append(tuple(img.shape[:2]))
-        t = torch.from_numpy(img).permute(2, 0, 1).float() / 255.0
-        frames.append(resize_frames([t], size)[0] if size is not None else t)
+        if size is not None:  # the training data's resize (uint8, INTER_AREA when shrinking)
+            img = resize_with_intrinsics(img, np.eye(3), size)[0]
+        frames.append(torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1).float() / 255.0)
     if not frames:
         raise ValueError("paths is empty: no image to read")
     if size is None and len(set(sizes)) > 1:
         return frames, sizes
     return torch.stack(frames), sizes
+
+
+class ImageFiles:
+    """Sequence-like view of image files: ``files[i]`` = frame i as ``(3, h, w)`` float32 in [0, 1].
+
+    Reads a file when asked (a long sequence never sits in memory), resized to ``size`` (the
+    network's ``(h, w)``; ``None`` keeps the file's size). Every file must have the size of the first
+    (:attr:`input_size`, ``(H, W)``): a :class:`DataFormatError` names the first file that differs.
+    """
+
+    def __init__(self, paths: Sequence[str | os.PathLike], size: tuple[int, int] | None = None):
+        self.paths = [Path(p) for p in paths]
+        if not self.paths:
+            raise ValueError("paths is empty: no image to read")
+        self.size = None if size is None else (int(size[0]), int(size[1]))
+        self.input_size = tuple(read_frame(self.paths[0]).shape[:2])
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def read(self, i: int) -> np.ndarray:
+        """Frame i at its file's size, ``(H, W, 3)`` uint8 (size checked against the first file)."""
+        img = read_frame(self.paths[i])
+        if img.shape[:2] != self.input_size:
+            raise DataFormatError(self.paths[i], f"image is {img.shape[1]}x{img.shape[0]} (WxH) but the sequence's "
+                                                 f"first image {self.paths[0].name} is "
+                                                 f"{self.input_size[1]}x{self.input_size[0]}")
+        return img
+
+    def __getitem__(self, i: int) -> torch.Tensor:
+        img = self.read(i)
+        if self.size is not None:  # the training data's resize (uint8, INTER_AREA when shrinking)
+            img = resize_with_intrinsics(img, np.eye(3), self.size)[0]
+        return torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1).float() / 255.0
 
 
 class FrameSource:
