@@ -22,7 +22,8 @@ from __future__ import annotations
 
 from .alignment import ALIGNMENTS, align_trajectory, umeyama_alignment
 from .baselines import constant_depth_baseline, constant_velocity_baseline, constant_velocity_snippets
-from .benchmark import TRAJECTORY_FORMATS, evaluate_trajectory, format_trajectory_result, read_trajectory
+from .benchmark import (POSE_MEASURES, TRAJECTORY_FORMATS, evaluate_trajectory, format_trajectory_result, read_trajectory,
+                        sequence_pose_measures)
 from .depth import (DELTA_BASE, DEPTH_CAP, DEPTH_CAP_GARG, DEPTH_METRICS, GARG_CROP, MIN_DEPTH, depth_error_image,
                     depth_errors, depth_eval_mask, evaluate_depth, garg_crop_box, resize_depth)
 from .io import (matrix_to_quaternion, quaternion_to_matrix, read_kitti_trajectory, read_kitti_trajectory_indexed,
@@ -45,7 +46,7 @@ __all__ = [
     "odometry_errors", "relative_pose_error", "absolute_trajectory_error", "frame_yaws", "yaw_errors",
     "path_length", "matrix_to_quaternion", "quaternion_to_matrix", "write_kitti_trajectory", "read_kitti_trajectory",
     "read_kitti_trajectory_indexed", "write_tum_trajectory", "read_tum_trajectory", "read_trajectory",
-    "evaluate_trajectory", "format_trajectory_result", "constant_depth_baseline",
+    "evaluate_trajectory", "format_trajectory_result", "sequence_pose_measures", "POSE_MEASURES", "constant_depth_baseline",
     "constant_velocity_baseline", "constant_velocity_snippets", "format_depth_table",
     "format_ate_table", "format_pose_table", "PAPER_DEPTH_ROWS", "PAPER_ATE_ROWS",
 ]

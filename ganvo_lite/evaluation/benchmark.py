@@ -25,12 +25,17 @@ from ..errors import DataFormatError
 from .alignment import ALIGNMENTS
 from .arrays import as_poses, invert
 from .io import read_kitti_trajectory_indexed, read_tum_trajectory
-from .pose import ODOMETRY_LENGTHS, absolute_trajectory_error, odometry_errors, relative_pose_error
-from .trajectory import path_length
+from .pose import (ODOMETRY_LENGTHS, absolute_trajectory_error, odometry_errors, relative_pose_error, sequence_ate,
+                   yaw_errors)
+from .trajectory import ATE_SNIPPET_LENGTH, path_length, snippets_for_ate, trajectory_from_snippets
 
-__all__ = ["TRAJECTORY_FORMATS", "read_trajectory", "evaluate_trajectory", "format_trajectory_result"]
+__all__ = ["TRAJECTORY_FORMATS", "POSE_MEASURES", "read_trajectory", "evaluate_trajectory", "format_trajectory_result",
+           "sequence_pose_measures"]
 
 TRAJECTORY_FORMATS = ("kitti", "tum")
+#: the flat per-sequence measures of :func:`sequence_pose_measures` (``validate`` names them ``<measure>_<seq>``)
+POSE_MEASURES = ("ate", "ate_direct", "yaw_corr", "yaw_ratio", "heading_gt_deg", "heading_pred_deg",
+                 "heading_err_deg", "heading_err_pct", "t_err", "r_err", "path_m", "rpe_trans", "rpe_rot")
 TUM_MAX_DT = 0.01  #: seconds; a TUM prediction is matched to the ground-truth pose nearest in time within this
 
 
@@ -154,3 +159,41 @@ def format_trajectory_result(r: dict, title: str | None = None) -> str:
               f"RPE (m):                       {num(r['rpe_trans'])}",
               f"RPE (deg):                     {num(r['rpe_rot'])}"]
     return "\n".join(lines)
+
+
+def sequence_pose_measures(gt_poses, net_snippets, direct_snippets=None,
+                           snippet_length: int = ATE_SNIPPET_LENGTH) -> dict:
+    """Every pose measure of one sequence from the pose net's output (used by ``validate`` and ``evaluate``).
+
+    Args:
+        gt_poses: ``(M, 4, 4)`` ground-truth camera-to-world poses.
+        net_snippets: ``(M-L+1, L, 4, 4)`` the net's snippets on its training windows
+            (:func:`~ganvo_lite.evaluation.trajectory.snippet_poses_from_vectors`, L = 3 for GANVO).
+        direct_snippets: ``(M-N+1, N, 4, 4)`` the net run on N-frame snippets directly (the paper's
+            Table I set-up), or ``None`` when L = N (then the same as ``ate``).
+        snippet_length: N, the ATE snippet length (5).
+    Returns:
+        dict with the floats of :data:`POSE_MEASURES` -- ``ate`` (training windows, chained when L < N),
+        ``ate_direct``, the :func:`yaw_errors` measures of the chained full trajectory, ``t_err`` /
+        ``r_err`` of the KITTI devkit segments after one least-squares scale (NaN when the path,
+        ``path_m``, is shorter than 100 m: no segment exists), ``rpe_trans`` (m) / ``rpe_rot`` (deg),
+        1-frame RMSEs after the same scale -- and ``details``: the full result dicts (``ate``,
+        ``ate_direct``, ``yaw``, ``odometry`` (None when too short), ``rpe``) and ``trajectory``
+        ``(M, 4, 4)`` (network scale).
+    """
+    G = as_poses(gt_poses, "gt_poses")
+    ate = sequence_ate(G, snippets_for_ate(net_snippets, snippet_length))
+    direct = ate if direct_snippets is None else sequence_ate(G, direct_snippets)
+    traj = trajectory_from_snippets(net_snippets)
+    yaw = yaw_errors(G, traj)
+    length = float(path_length(G)[-1])
+    odo = odometry_errors(G, traj, align="scale") if length > min(ODOMETRY_LENGTHS) else None
+    rpe = relative_pose_error(G, traj, align="scale")
+    nan = float("nan")
+    out = {"ate": ate["mean"], "ate_direct": direct["mean"],
+           **{k: yaw[k] for k in ("yaw_corr", "yaw_ratio", "heading_gt_deg", "heading_pred_deg",
+                                  "heading_err_deg", "heading_err_pct")},
+           "t_err": odo["t_err"] if odo else nan, "r_err": odo["r_err"] if odo else nan, "path_m": length,
+           "rpe_trans": rpe["trans_rmse"], "rpe_rot": rpe["rot_rmse"]}
+    out["details"] = {"ate": ate, "ate_direct": direct, "yaw": yaw, "odometry": odo, "rpe": rpe, "trajectory": traj}
+    return out

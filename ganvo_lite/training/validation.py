@@ -59,7 +59,8 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
     ``heading_err_deg_<name>``, ``heading_err_pct_<name>``), the scale-aligned KITTI devkit errors
     ``t_err_<name>`` (%) / ``r_err_<name>`` (deg/100 m) -- NaN when the path (``path_m_<name>``,
     metres) is shorter than the devkit's shortest segment (100 m): no segment exists, so no
-    number -- and the 1-frame RPE ``rpe_trans_<name>`` (m) / ``rpe_rot_<name>`` (deg).
+    number -- and the 1-frame RPE ``rpe_trans_<name>`` (m) / ``rpe_rot_<name>`` (deg)
+    (:func:`ganvo_lite.evaluation.sequence_pose_measures`, the function ``evaluate`` uses too).
     Pooled: ``ate`` / ``ate_direct`` (mean over all snippets), ``yaw_corr`` / ``yaw_ratio`` (over
     all frames of all sequences), ``heading_err_pct_max`` (the worst sequence).
     The keys are the same at every call (NaN where undefined), so ``val.csv`` keeps its columns.
@@ -67,36 +68,18 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
     """
     out, pooled, pooled_direct, yaw_g, yaw_p, heading_pct = {}, [], [], [], [], []
     for seq in sequences:
-        name, gt = seq["name"], seq["poses"]
-        vecs = inference.predict_pose_vectors(pose_net, seq["images"], train_length)
-        net_snippets = ev.snippet_poses_from_vectors(vecs)                    # (M-L+1, L, 4, 4)
-        res = ev.sequence_ate(gt, ev.snippets_for_ate(net_snippets, snippet_length))
-        out[f"ate_{name}"] = res["mean"]
-        pooled.extend(res["per_snippet"])
-        if train_length == snippet_length:
-            direct = res
-        else:
-            direct = ev.sequence_ate(gt, inference.predict_snippets(pose_net, seq["images"], snippet_length,
-                                                                    snippet_length))
-        out[f"ate_direct_{name}"] = direct["mean"]
-        pooled_direct.extend(direct["per_snippet"])
-        traj = ev.trajectory_from_snippets(net_snippets)                        # (M, 4, 4)
-        yaw = ev.yaw_errors(gt, traj)
-        for k in ("yaw_corr", "yaw_ratio", "heading_gt_deg", "heading_pred_deg", "heading_err_deg",
-                  "heading_err_pct"):
-            out[f"{k}_{name}"] = yaw[k]
-        heading_pct.append(yaw["heading_err_pct"])
+        name, gt, images = seq["name"], seq["poses"], seq["images"]
+        net = ev.snippet_poses_from_vectors(inference.predict_pose_vectors(pose_net, images, train_length))
+        direct = (None if train_length == snippet_length else
+                  inference.predict_snippets(pose_net, images, snippet_length, snippet_length))
+        m = ev.sequence_pose_measures(gt, net, direct, snippet_length)
+        out.update({f"{k}_{name}": m[k] for k in ev.POSE_MEASURES})
+        d = m["details"]
+        pooled.extend(d["ate"]["per_snippet"])
+        pooled_direct.extend(d["ate_direct"]["per_snippet"])
+        heading_pct.append(m["heading_err_pct"])
         yaw_g.append(ev.frame_yaws(gt))
-        yaw_p.append(ev.frame_yaws(traj))
-        length = float(ev.path_length(gt)[-1])
-        out[f"path_m_{name}"] = length
-        if length > min(ev.ODOMETRY_LENGTHS):
-            odo = ev.odometry_errors(gt, traj, align="scale")
-            out[f"t_err_{name}"], out[f"r_err_{name}"] = odo["t_err"], odo["r_err"]
-        else:  # no devkit segment fits: undefined, not zero
-            out[f"t_err_{name}"] = out[f"r_err_{name}"] = float("nan")
-        rpe = ev.relative_pose_error(gt, traj, align="scale")
-        out[f"rpe_trans_{name}"], out[f"rpe_rot_{name}"] = rpe["trans_rmse"], rpe["rot_rmse"]
+        yaw_p.append(ev.frame_yaws(d["trajectory"]))
     out["ate"] = float(np.mean(pooled))
     out["ate_direct"] = float(np.mean(pooled_direct))
     g, p = np.concatenate(yaw_g), np.concatenate(yaw_p)
