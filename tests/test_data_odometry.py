@@ -1,9 +1,12 @@
 """KITTI odometry readers against hand-written files."""
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
 
 from ganvo_lite.data import kitti, odometry
+from ganvo_lite.errors import DataFormatError
 
 # sequence 00's calib.txt (as published), written by hand
 CALIB = """P0: 7.188560000000e+02 0.000000000000e+00 6.071928000000e+02 0.000000000000e+00 0.000000000000e+00 7.188560000000e+02 1.852157000000e+02 0.000000000000e+00 0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 0.000000000000e+00
@@ -92,3 +95,86 @@ def test_odometry_sequence(tmp_path):
     np.testing.assert_allclose(p2[0], np.eye(4), atol=1e-12)
     np.testing.assert_allclose(p2[1][:3, 3], [0.5, 0, 1.5], atol=1e-12)  # (0,0,1) + (0.5,0,0) - (0,0,-0.5)
     np.testing.assert_allclose(p2[2][:3, 3], [0, 0, 2], atol=1e-12)  # pure translation is unchanged
+
+
+# ----------------------------------------------------------------------------------------------------
+# grey camera 0 (the official data_odometry_gray layout), issue 11 item 3
+# ----------------------------------------------------------------------------------------------------
+def _write_grey_sequence(root, seq="07", n=6, with_tr=False):
+    """sequences/<seq>/image_0/<6 digits>.png (single-channel), calib.txt, times.txt, poses/<seq>.txt."""
+    rng = np.random.default_rng(3)
+    d = root / "sequences" / seq
+    (d / "image_0").mkdir(parents=True)
+    frames = []
+    for i in range(n):
+        img = rng.integers(0, 256, (10, 24), dtype=np.uint8)   # H x W, one channel
+        assert cv2.imwrite(str(d / "image_0" / f"{i:06d}.png"), img)
+        frames.append(img)
+    lines = CALIB.splitlines()
+    (d / "calib.txt").write_text("\n".join(lines if with_tr else lines[:4]) + "\n")
+    (d / "times.txt").write_text("".join(f"{0.1 * i:e}\n" for i in range(n)))
+    poses = "".join(f"1 0 0 {0.1 * i} 0 1 0 0 0 0 1 {0.9 * i}\n" for i in range(n))  # forward 0.9 m/frame
+    (root / "poses").mkdir()
+    (root / "poses" / f"{seq}.txt").write_text(poses)
+    return frames
+
+
+def test_grey_camera_0_sequence_reads_as_three_channels(tmp_path):
+    frames = _write_grey_sequence(tmp_path)
+    s = odometry.OdometrySequence(tmp_path, 7, camera=0)
+    assert s.grey and len(s) == 6 and s.frames[0] == "000000" and s.image_size == (10, 24)
+    img = s.image(2)
+    assert img.shape == (10, 24, 3) and img.dtype == np.uint8
+    for c in range(3):
+        np.testing.assert_array_equal(img[..., c], frames[2])
+    # K from P0 (sequence 00's published numbers), not P2
+    np.testing.assert_array_equal(s.K(), [[718.856, 0, 607.1928], [0, 718.856, 185.2157], [0, 0, 1]])
+    assert "Tr" not in s.calib()                        # this calib.txt has no Tr line: still readable
+    np.testing.assert_array_equal(s.T_cam0_to_cam(), np.eye(4))
+    P = s.poses(camera=0)
+    assert P.shape == (6, 4, 4) and P[5, 2, 3] == 4.5 and P[5, 0, 3] == 0.5
+    assert s.times().shape == (6,)
+    # camera 2 is not there; a grey camera on a colour PNG and a colour camera on a grey PNG are errors
+    with pytest.raises(DataFormatError, match="image_2"):
+        odometry.OdometrySequence(tmp_path, 7)
+    colour = tmp_path / "sequences" / "07" / "image_0" / "000003.png"
+    cv2.imwrite(str(colour), np.zeros((10, 24, 3), np.uint8))
+    with pytest.raises(DataFormatError, match="single-channel"):
+        s.image(3)
+    with pytest.raises(ValueError, match="camera"):
+        odometry.OdometrySequence(tmp_path, 7, camera=5)
+
+
+def test_grey_sequence_snippets_and_strict_tr(tmp_path):
+    from ganvo_lite.data.dataset import SnippetDataset
+
+    frames = _write_grey_sequence(tmp_path)
+    ds = SnippetDataset.from_kitti_odometry(tmp_path, ["07"], snippet_length=3, size=(10, 24), camera=0)
+    item = ds[0]
+    assert item["imgs"].shape == (3, 3, 10, 24) and item["name"] == "07 000001"
+    for c in range(3):   # no resizing at (10, 24): the grey values / 255 in every channel
+        np.testing.assert_allclose(item["imgs"][1, c].numpy(), frames[1] / 255.0, atol=1e-7)
+    assert float(item["poses"][2, 2, 3]) == pytest.approx(1.8)   # camera-0 poses of frames 0..2
+    # the strict reader (default) still demands Tr
+    with pytest.raises(DataFormatError, match="Tr"):
+        odometry.read_odometry_calib(tmp_path / "sequences" / "07" / "calib.txt")
+
+
+REAL_07 = Path(__file__).resolve().parents[2] / "shared" / "real" / "kitti_odometry_07_160"
+
+
+@pytest.mark.skipif(not REAL_07.is_dir(), reason=f"real KITTI sample not present at {REAL_07} "
+                    "(it is not part of the repository; see issue 11)")
+def test_real_kitti_odometry_07_grey_sample_loads():
+    s = odometry.OdometrySequence(REAL_07, 7, camera=0)
+    assert len(s) == 160 and s.image_size == (370, 1226)
+    img = s.image(0)
+    assert img.shape == (370, 1226, 3) and (img[..., 0] == img[..., 2]).all()
+    K = s.K()
+    assert K[0, 0] == pytest.approx(707.0912) and K[1, 2] == pytest.approx(183.1104)
+    P, t = s.poses(camera=0), s.times()
+    assert P.shape == (160, 4, 4) and t.shape == (160,)
+    np.testing.assert_allclose(P[0], np.eye(4), atol=1e-5)
+    assert np.all(np.diff(t) > 0)
+    steps = np.linalg.norm(np.diff(P[:, :3, 3], axis=0), axis=1)
+    assert 0.2 < np.median(steps) < 1.5            # a car at 10 Hz

@@ -34,6 +34,12 @@ from torch.utils.data import Dataset
 
 from ..errors import DataFormatError
 from ..fileio import read_png
+from ..geometry import crop_intrinsics, scale_intrinsics
+from .cityscapes import find_camera_json, hood_rows_kept, list_sequences, read_camera_json
+from .kitti import RawDrive
+from .odometry import OdometrySequence
+from .sequence import read_rgb
+from .splits import normalise_drive, read_split
 
 __all__ = ["Snippet", "SnippetDataset", "speeds_from_poses", "snippet_windows", "resize_with_intrinsics", "scale_crop",
            "photometric_jitter", "read_static_frames", "collate_snippets"]
@@ -51,6 +57,7 @@ class Snippet:
         poses: optional ``(N,4,4)`` camera-to-world poses.
         depth: optional callable returning the target's ``(H0,W0)`` ground-truth depth (metres, 0 = none).
         crop_bottom: rows removed at the bottom before resizing (Cityscapes hood), 0 for KITTI.
+        grey: the frames are single-channel PNGs (KITTI odometry cameras 0/1), read replicated to 3 channels.
     """
 
     image_paths: tuple
@@ -60,6 +67,7 @@ class Snippet:
     poses: np.ndarray | None = None
     depth: Callable[[], np.ndarray] | None = None
     crop_bottom: int = 0
+    grey: bool = False
 
 
 def snippet_windows(n_frames: int, snippet_length: int, keep: Sequence[bool] | None = None,
@@ -110,9 +118,7 @@ def resize_with_intrinsics(img: np.ndarray, K: np.ndarray, size: tuple[int, int]
         return img, K
     interp = cv2.INTER_AREA if (H <= H0 and W <= W0) else cv2.INTER_LINEAR
     out = cv2.resize(img, (W, H), interpolation=interp)
-    K[0] *= W / W0  # fx, (skew), cx
-    K[1] *= H / H0  # fy, cy
-    return out, K
+    return out, scale_intrinsics(K, W / W0, H / H0)
 
 
 def scale_crop(imgs: list[np.ndarray], K: np.ndarray, scale: float, top_frac: float, left_frac: float):
@@ -125,11 +131,7 @@ def scale_crop(imgs: list[np.ndarray], K: np.ndarray, scale: float, top_frac: fl
     if (Hs, Ws) == (H, W):
         return imgs, np.array(K, dtype=np.float64, copy=True)
     top, left = int(round(top_frac * (Hs - H))), int(round(left_frac * (Ws - W)))
-    K = np.array(K, dtype=np.float64, copy=True)
-    K[0] *= Ws / W
-    K[1] *= Hs / H
-    K[0, 2] -= left
-    K[1, 2] -= top
+    K = crop_intrinsics(scale_intrinsics(np.asarray(K, dtype=np.float64), Ws / W, Hs / H), top, left)
     out = [cv2.resize(im, (Ws, Hs), interpolation=cv2.INTER_LINEAR)[top:top + H, left:left + W] for im in imgs]
     return out, K
 
@@ -158,8 +160,6 @@ def read_static_frames(source) -> set[tuple[str, str]]:
     ``2011_09_26 2011_09_26_drive_0009_sync 0000000386``, or ``2011_09_26/2011_09_26_drive_0009_sync 0000000386``,
     or for odometry ``09 000123``. Raw drive names are normalised like :func:`.splits.normalise_drive`.
     """
-    from .splits import normalise_drive
-
     if source is None:
         return set()
     if isinstance(source, (str, os.PathLike)):
@@ -256,9 +256,7 @@ class SnippetDataset(Dataset):
         return torch.Generator().manual_seed(self.seed + self.epoch * len(self) + int(index))
 
     def _read_frame(self, path: Path, s: Snippet) -> np.ndarray:
-        img = read_png(path)
-        if img.ndim != 3:
-            raise DataFormatError(path, f"expected a colour image, found shape {img.shape}")
+        img = read_rgb(path, grey=s.grey)
         if tuple(img.shape[:2]) != tuple(s.image_size):
             H, W = img.shape[:2]
             raise DataFormatError(path, f"frame is {W}x{H} (WxH) but the sequence's first frame is "
@@ -319,9 +317,6 @@ class SnippetDataset(Dataset):
         A drive with fewer frames than ``snippet_length`` raises :class:`DataFormatError`; a drive left
         with too few frames after static-frame removal is skipped with a warning.
         """
-        from .kitti import RawDrive
-        from .splits import normalise_drive, read_split
-
         root = Path(root)
         if not root.is_dir():
             raise DataFormatError(root, "KITTI raw root folder not found")
@@ -372,15 +367,15 @@ class SnippetDataset(Dataset):
     def from_kitti_odometry(cls, root: str | os.PathLike, sequences: Iterable, snippet_length: int = 3,
                             size: tuple[int, int] = (128, 416), augment: bool = False, *,
                             min_speed: float | None = None, static_frames=None, stride: int = 1,
-                            load_poses: bool | None = None, **kwargs) -> "SnippetDataset":
-        """Snippets of KITTI odometry sequences (``image_2``).
+                            load_poses: bool | None = None, camera: int = 2, **kwargs) -> "SnippetDataset":
+        """Snippets of KITTI odometry sequences (``image_<camera>``, default 2: the left colour camera).
 
-        ``poses`` are camera-2-to-world (:meth:`.OdometrySequence.poses` with ``camera=2``) when
+        ``camera=0`` reads the grey left camera (the official grey download, e.g. real sequence 07 in
+        ``../shared/real``), replicated to 3 channels, with ``K`` from ``P0``. ``poses`` are
+        camera-to-world of that camera (:meth:`.OdometrySequence.poses` with ``camera=camera``) when
         ``poses/<NN>.txt`` exists. ``min_speed`` (m/s) uses the ground-truth displacement to the next
         frame over the ``times.txt`` interval (to the previous one for the last frame).
         """
-        from .odometry import OdometrySequence
-
         root = Path(root)
         if not root.is_dir():
             raise DataFormatError(root, "KITTI odometry root folder not found")
@@ -390,12 +385,12 @@ class SnippetDataset(Dataset):
         half = snippet_length // 2
         samples = []
         for sq in sequences:
-            seq = OdometrySequence(root, sq)
+            seq = OdometrySequence(root, sq, camera=camera)
             n = len(seq)
             if n < snippet_length:
                 raise DataFormatError(seq.path, f"sequence has {n} frames, shorter than the snippet length {snippet_length}")
             keep = np.array([(seq.name, f) not in static for f in seq.frames])
-            poses = seq.poses(camera=2) if (seq.has_poses() and load_poses is not False) else None
+            poses = seq.poses(camera=camera) if (seq.has_poses() and load_poses is not False) else None
             if min_speed is not None:
                 if poses is None:
                     raise DataFormatError(seq.poses_path, "min_speed needs ground-truth poses, file not found")
@@ -407,7 +402,7 @@ class SnippetDataset(Dataset):
             for w in snippet_windows(n, snippet_length, keep, None, stride):
                 samples.append(Snippet(
                     image_paths=tuple(seq.image_path(i) for i in w), K=K, name=f"{seq.name} {seq.frames[w[half]]}",
-                    image_size=seq.image_size, poses=None if poses is None else poses[w]))
+                    image_size=seq.image_size, poses=None if poses is None else poses[w], grey=seq.grey))
         return cls(samples, snippet_length, size, augment, load_poses=load_poses, **kwargs)
 
     @classmethod
@@ -415,8 +410,6 @@ class SnippetDataset(Dataset):
                         size: tuple[int, int] = (128, 416), augment: bool = False, *, stride: int = 1,
                         crop_hood: bool = True, **kwargs) -> "SnippetDataset":
         """Snippets of Cityscapes ``leftImg8bit_sequence`` runs, hood cropped (K unchanged by the crop)."""
-        from .cityscapes import find_camera_json, hood_rows_kept, list_sequences, read_camera_json
-
         half = snippet_length // 2
         samples = []
         for run in list_sequences(root, split):
@@ -434,8 +427,6 @@ class SnippetDataset(Dataset):
 
 
 def _looks_like_drive(x) -> bool:
-    from .splits import normalise_drive
-
     try:
         normalise_drive(str(x))
         return True

@@ -16,9 +16,9 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import DataFormatError
-from ..fileio import atomic_write, read_png
+from ..fileio import atomic_write
 from .calib import format_numbers, parse_calib, read_text, require_key
-from .sequence import FrameSequence
+from .sequence import FrameSequence, read_rgb
 
 __all__ = [
     "read_odometry_calib", "write_odometry_calib", "odometry_projections", "read_poses", "write_poses",
@@ -31,16 +31,19 @@ CAMERAS = (0, 1, 2, 3)
 GREY_CAMERAS = (0, 1)
 
 
-def read_odometry_calib(path: str | os.PathLike) -> dict[str, np.ndarray]:
+def read_odometry_calib(path: str | os.PathLike, *, require_tr: bool = True) -> dict[str, np.ndarray]:
     """Read a sequence's ``calib.txt`` -> ``{"P0".."P3": (3,4), "Tr": (4,4)}``.
 
+    ``require_tr=False`` accepts a file without the ``Tr:`` line (velodyne-to-camera-0, needed only for
+    LiDAR; some copies of the grey download lack it) and then leaves ``"Tr"`` out of the result.
     Raises :class:`DataFormatError` naming the file for a missing key, a wrong count or non-numeric values.
     """
     numeric, textual = parse_calib(path)
     out = {f"P{i}": require_key(path, numeric, textual, f"P{i}", 12, (3, 4)) for i in range(4)}
-    Tr = np.eye(4)
-    Tr[:3] = require_key(path, numeric, textual, "Tr", 12, (3, 4))
-    out["Tr"] = Tr
+    if require_tr or "Tr" in numeric or "Tr" in textual:
+        Tr = np.eye(4)
+        Tr[:3] = require_key(path, numeric, textual, "Tr", 12, (3, 4))
+        out["Tr"] = Tr
     return out
 
 
@@ -168,23 +171,15 @@ class OdometrySequence(FrameSequence):
         self._find_frames(self.path / f"image_{self.camera}")
 
     def _read_calib(self) -> dict:
-        return read_odometry_calib(self.path / "calib.txt")
+        # the images, K and poses need only P0..P3; Tr (LiDAR) is read when the file has it
+        return read_odometry_calib(self.path / "calib.txt", require_tr=False)
 
     def image(self, i: int | str) -> np.ndarray:
         """Frame ``i`` as ``(H, W, 3) uint8`` RGB; a grey camera's single channel is copied into all three.
 
         Raises :class:`DataFormatError` naming the file when the channel count does not fit the camera.
         """
-        path = self.image_path(i)
-        img = read_png(path)
-        if self.grey:
-            if img.ndim != 2:
-                raise DataFormatError(path, f"camera {self.camera} is grey: expected a single-channel PNG, "
-                                            f"found shape {img.shape}")
-            return np.repeat(img[:, :, None], 3, axis=2)
-        if img.ndim != 3:
-            raise DataFormatError(path, f"camera {self.camera} is colour: expected an RGB PNG, found shape {img.shape}")
-        return img
+        return read_rgb(self.image_path(i), grey=self.grey)
 
     def T_cam0_to_cam(self, camera: int | None = None) -> np.ndarray:
         """``(4,4)`` pure translation ``K^-1 p4`` of ``P<camera> = [K | p4]`` (rectified cameras share

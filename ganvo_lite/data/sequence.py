@@ -3,6 +3,7 @@ of one camera with one calibration file (:class:`~.kitti.RawDrive`, :class:`~.od
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,24 @@ import numpy as np
 from ..errors import DataFormatError
 from ..fileio import read_png
 
-__all__ = ["FrameSequence"]
+__all__ = ["FrameSequence", "read_rgb"]
+
+
+def read_rgb(path: str | os.PathLike, grey: bool = False) -> np.ndarray:
+    """Read a frame as ``(H, W, 3) uint8`` RGB.
+
+    ``grey=True`` (KITTI odometry cameras 0 and 1): the PNG must be single-channel, and its channel is
+    copied into all three (what a network trained on colour frames reads). DataFormatError naming the
+    file when the channel count does not fit.
+    """
+    img = read_png(path)
+    if grey:
+        if img.ndim != 2:
+            raise DataFormatError(path, f"expected a single-channel (grey) image, found shape {img.shape}")
+        return np.repeat(img[:, :, None], 3, axis=2)
+    if img.ndim != 3:
+        raise DataFormatError(path, f"expected a colour image, found shape {img.shape}")
+    return img
 
 
 class FrameSequence:
