@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import DataFormatError
 
-__all__ = ["NUM_FMT", "read_text", "parse_calib", "read_calib_file", "require_key", "format_numbers"]
+__all__ = ["NUM_FMT", "read_text", "parse_numbers", "parse_calib", "read_calib_file", "require_key", "format_numbers"]
 
 #: Enough digits that written calibrations and poses read back to ~1e-12 relative.
 NUM_FMT = "%.12e"
@@ -29,6 +29,18 @@ def read_text(path: str | os.PathLike) -> str:
         return path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise DataFormatError(path, f"cannot be read as text ({exc})") from None
+
+
+def parse_numbers(path: str | os.PathLike, line_no: int, tokens: list[str]) -> np.ndarray:
+    """``(len(tokens),) float64`` of one line of a numeric text file (poses, trajectories), or
+    :class:`DataFormatError` naming the file and line when a token is not a number or not finite."""
+    try:
+        values = np.array([float(t) for t in tokens], dtype=np.float64)
+    except ValueError:
+        raise DataFormatError(path, f"line {line_no} has a non-numeric value") from None
+    if not np.all(np.isfinite(values)):
+        raise DataFormatError(path, f"line {line_no} contains NaN or inf")
+    return values
 
 
 def parse_calib(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, str]]:

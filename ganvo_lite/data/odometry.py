@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import DataFormatError
 from ..fileio import atomic_write
-from .calib import format_numbers, parse_calib, read_text, require_key
+from .calib import format_numbers, parse_calib, parse_numbers, read_text, require_key
 from .sequence import FrameSequence, read_rgb
 
 __all__ = [
@@ -94,14 +94,8 @@ def read_poses(path: str | os.PathLike) -> np.ndarray:
             continue
         if len(tokens) != 12:
             raise DataFormatError(path, f"line {line_no} has {len(tokens)} columns, expected 12 (3x4 [R|t])")
-        try:
-            values = np.array([float(t) for t in tokens])
-        except ValueError:
-            raise DataFormatError(path, f"line {line_no} has a non-numeric value") from None
-        if not np.all(np.isfinite(values)):
-            raise DataFormatError(path, f"line {line_no} contains NaN or inf")
         T = np.eye(4)
-        T[:3] = values.reshape(3, 4)
+        T[:3] = parse_numbers(path, line_no, tokens).reshape(3, 4)
         poses.append(T)
     if not poses:
         raise DataFormatError(path, "no poses (empty file)")
