@@ -87,7 +87,12 @@ def test_evaluate_cli_writes_json_and_trajectories(tiny_root, checkpoint, tmp_pa
     pose = json.loads((out / "pose_results.json").read_text())
     seq = pose["sequences"]["09"]
     assert seq["ate"]["num_snippets"] == ODO_FRAMES - 4 and np.isfinite(seq["ate"]["mean"])
-    assert np.isfinite(seq["odometry"]["t_err"]) and np.isfinite(seq["rpe"]["trans_rmse"])
+    assert np.isfinite(seq["ate_direct"]["mean"]) and seq["ate_direct"]["num_snippets"] == ODO_FRAMES - 4
+    # a 14 m sequence has no 100 m devkit segment: no number, a note that says why
+    assert seq["odometry"] is None and "no KITTI devkit segment" in seq["odometry_lengths_note"]
+    assert np.isfinite(seq["rpe"]["trans_rmse"]) and seq["yaw"]["heading_gt_deg"] == pytest.approx(13 * math.degrees(0.05))
+    assert "yaw correlation per frame" in text and "n/a: 13 m < 100" in text
+    assert math.isnan(seq["yaw"]["yaw_ratio"])  # a steady turn: constant per-frame yaw, spread undefined
     assert "ATE = sqrt(sum |err|^2) / N" in pose["protocol"]["ate"]
 
     gt = ev.read_kitti_trajectory(out / "trajectories" / "kitti_gt" / "09.txt")
@@ -130,21 +135,23 @@ def test_evaluate_cli_bad_checkpoint(tiny_root, tmp_path, capsys):
 
 
 def test_pose_vectors_from_cached_frames_match_the_window_dataset(tiny_root, checkpoint):
-    # the command reads every frame once and stacks windows itself; the result must equal running the
-    # net on the dataset's own 3-frame windows (batch size 5 does not divide the 12 windows: ragged end)
-    from ganvo_lite.commands.evaluate import predict_pose_vectors
+    # inference reads every frame once and stacks windows itself; the result must equal running the
+    # net on the dataset's own 3- and 5-frame windows (batch size 5 does not divide them: ragged end)
+    from ganvo_lite import inference
     from ganvo_lite.data.dataset import SnippetDataset
     from ganvo_lite.training import load_models
 
     models, cfg = load_models(checkpoint)
     size = (cfg.data.height, cfg.data.width)
-    frames = SnippetDataset.from_kitti_odometry(tiny_root / "odometry", ["09"], snippet_length=1, size=size)
-    windows = SnippetDataset.from_kitti_odometry(tiny_root / "odometry", ["09"], snippet_length=3, size=size)
-    ours = predict_pose_vectors(models["pose"], frames, 3, torch.device("cpu"), batch_size=5)
-    with torch.no_grad():
-        ref = models["pose"](torch.stack([windows[i]["imgs"] for i in range(len(windows))])).double().numpy()
-    assert ours.shape == (ODO_FRAMES - 2, 2, 6)
-    np.testing.assert_allclose(ours, ref, atol=1e-5)
+    frames = inference.FrameSource(SnippetDataset.from_kitti_odometry(tiny_root / "odometry", ["09"],
+                                                                      snippet_length=1, size=size))
+    for L in (3, 5):
+        windows = SnippetDataset.from_kitti_odometry(tiny_root / "odometry", ["09"], snippet_length=L, size=size)
+        ours = inference.predict_pose_vectors(models["pose"], frames, L, batch_size=5)
+        with torch.no_grad():
+            ref = models["pose"](torch.stack([windows[i]["imgs"] for i in range(len(windows))])).double().numpy()
+        assert ours.shape == (ODO_FRAMES - L + 1, L - 1, 6)
+        np.testing.assert_allclose(ours, ref, atol=1e-5)
 
 
 def test_evaluate_cli_with_explicit_kitti_roots(tiny_root, checkpoint, tmp_path, monkeypatch):

@@ -490,6 +490,8 @@ def test_yaw_errors_opposite_and_constant_predictions():
     assert straight["yaw_ratio"] == 0.0 and straight["heading_err_pct"] == pytest.approx(100.0)
     loop = ev.yaw_errors(drive([10.0] * 36), drive([10.0] * 36))
     assert loop["heading_gt_deg"] == pytest.approx(360.0)  # summed per frame: a full loop is 360, not 0
+    # a steady turn has constant per-frame yaw: correlation and spread ratio are undefined, not huge
+    assert math.isnan(loop["yaw_corr"]) and math.isnan(loop["yaw_ratio"]) and loop["heading_err_deg"] < 1e-9
     with pytest.raises(ValueError, match="pred_poses has"):
         ev.yaw_errors(drive(g), drive(g[:3]))
 

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from .. import evaluation as ev
+from .. import inference
 from ..fileio import atomic_write
 
 PAPER_NOTE = "published rows: real KITTI (a different dataset from the miniature one; compare the protocol, not the values)"
@@ -87,45 +88,6 @@ def _gt_depth(drive, frame: str, source: str) -> np.ndarray:
     return velodyne_to_depth(read_velodyne(velo), drive.calib_dir, drive.image_size, cam_to_cam=drive.calib())
 
 
-@torch.no_grad()
-def predict_depth(depth_net, dataset, device, batch_size: int) -> list[np.ndarray]:
-    """Full-resolution predicted depth ``(h, w)`` of the target of every item of ``dataset``."""
-    out = []
-    for i in range(0, len(dataset), batch_size):
-        items = [dataset[j] for j in range(i, min(i + batch_size, len(dataset)))]
-        imgs = torch.stack([it["imgs"][len(it["imgs"]) // 2] for it in items])  # the targets, (b, 3, H, W)
-        d = depth_net(imgs.to(device))
-        d = d[0] if isinstance(d, (list, tuple)) else d
-        out.extend(d[:, 0].double().cpu().numpy())
-    return out
-
-
-@torch.no_grad()
-def predict_pose_vectors(pose_net, frames, window: int, device, batch_size: int) -> np.ndarray:
-    """``(M-L+1, L-1, 6)`` T_tgt_to_src vectors of every ``window``-frame snippet of a sequence.
-
-    ``frames``: a one-frame-per-item :class:`SnippetDataset` of the whole sequence (``snippet_length=1``),
-    so every image is read and resized once; the snippets are stacked from a small cache of frames
-    (a sequence of thousands of frames never sits in memory at once).
-    """
-    M, L = len(frames), int(window)
-    cache: dict[int, torch.Tensor] = {}
-
-    def frame(i: int) -> torch.Tensor:
-        if i not in cache:
-            cache[i] = frames[i]["imgs"][0]
-        return cache[i]
-
-    vecs = []
-    for k0 in range(0, M - L + 1, batch_size):
-        ks = range(k0, min(k0 + batch_size, M - L + 1))
-        snip = torch.stack([torch.stack([frame(k + j) for j in range(L)]) for k in ks])  # (b, L, 3, H, W)
-        vecs.append(pose_net(snip.to(device)).double().cpu())
-        for i in [i for i in cache if i < ks[-1] + 1]:  # the next batch starts after ks[-1]
-            del cache[i]
-    return torch.cat(vecs).numpy()
-
-
 def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
     from ..data.dataset import SnippetDataset
     from ..data.kitti import RawDrive
@@ -145,7 +107,7 @@ def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device)
             date, folder = drive_name.split("/")
             drives[drive_name] = RawDrive(raw_root, date, folder)
         gts.append(_gt_depth(drives[drive_name], frame, args.gt))
-    preds = predict_depth(models["depth"], ds, device, args.batch_size)
+    preds = inference.predict_depth(models["depth"], inference.FrameSource(ds), batch_size=args.batch_size)
     median = not args.no_median_scaling
     res = ev.evaluate_depth(gts, preds, cap=args.cap, median_scaling=median)
     base = ev.evaluate_depth(gts, ev.constant_depth_baseline(gts), cap=args.cap, median_scaling=True)
@@ -180,15 +142,6 @@ def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device)
     return result
 
 
-def _odometry_lengths(gt_poses: np.ndarray) -> tuple[list[float], str]:
-    """Devkit lengths when the sequence is long enough, else 10%..80% of its length (short sequences)."""
-    total = float(ev.path_length(gt_poses)[-1])
-    if total > ev.ODOMETRY_LENGTHS[0]:
-        return [float(L) for L in ev.ODOMETRY_LENGTHS], "KITTI devkit lengths 100..800 m"
-    lengths = [round(total * f / 10, 1) for f in range(1, 9)]
-    return lengths, f"sequence only {total:.1f} m long: lengths 10%..80% of it instead of the devkit's 100..800 m"
-
-
 def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
     from ..data.dataset import SnippetDataset
     from ..data.odometry import OdometrySequence
@@ -197,8 +150,10 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
     size = (cfg.data.height, cfg.data.width)
     L, N = int(cfg.data.snippet_length), int(args.ate_length)
     seqs = [s.strip() for s in args.sequences.split(",") if s.strip()]
-    per_seq, table = {}, {f"ours ({args.checkpoint.stem})": {}, "constant speed, straight (baseline)": {},
-                          "zero motion (baseline)": {}}
+    flat, base_rows = {}, {}
+    ours = f"ours ({args.checkpoint.stem})" + (f", {L}-frame windows chained" if L != N else "")
+    per_seq, table = {}, {ours: {}, **({f"ours, net on {N}-frame snippets": {}} if L != N else {}),
+                          "constant speed, straight (baseline)": {}, "zero motion (baseline)": {}}
     for name in seqs:
         seq = OdometrySequence(odo_root, name)
         gt = seq.poses(camera=2)
@@ -206,28 +161,40 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
         frames = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=1, size=size, load_poses=False)
         if len(frames) != M:
             raise RuntimeError(f"sequence {seq.name}: {M} poses but {len(frames)} frames")
-        vecs = predict_pose_vectors(models["pose"], frames, L, device, args.batch_size)
+        source = inference.FrameSource(frames)
+        vecs = inference.predict_pose_vectors(models["pose"], source, L, batch_size=args.batch_size)
         net_snippets = ev.snippet_poses_from_vectors(vecs)             # (M-L+1, L, 4, 4)
-        ate = ev.sequence_ate(gt, ev.snippets_for_ate(net_snippets, N))
+        direct = None if L == N else inference.predict_snippets(models["pose"], source, N, N, batch_size=args.batch_size)
+        m = ev.sequence_pose_measures(gt, net_snippets, direct, N)
+        ate, odo, rpe = m["details"]["ate"], m["details"]["odometry"], m["details"]["rpe"]
         S = M - N + 1
         ate_cv = ev.sequence_ate(gt, ev.constant_velocity_snippets(S, N))
         ate_zero = ev.sequence_ate(gt, np.zeros((S, N, 3)))
-        traj = ev.trajectory_from_snippets(net_snippets)                # (M, 4, 4), arbitrary scale
+        traj = m["details"]["trajectory"]                               # (M, 4, 4), arbitrary scale
         aligned = ev.align_trajectory(gt, traj, "scale")
-        lengths, lengths_note = _odometry_lengths(gt)
-        odo = ev.odometry_errors(gt, traj, align="scale", lengths=lengths)
-        odo_cv = ev.odometry_errors(gt, ev.constant_velocity_baseline(M), align="scale", lengths=lengths)
-        rpe = ev.relative_pose_error(gt, traj, align="scale")
+        if odo is None:
+            odo_cv = None
+            lengths_note = (f"the ground-truth path is {m['path_m']:.1f} m long: no KITTI devkit segment "
+                            f"({min(ev.ODOMETRY_LENGTHS)}..{max(ev.ODOMETRY_LENGTHS)} m) fits, so no t_err / r_err")
+        else:
+            odo_cv = ev.odometry_errors(gt, ev.constant_velocity_baseline(M), align="scale")
+            lengths_note = "KITTI devkit lengths 100..800 m"
+        flat.update({f"{k}_{seq.name}": m[k] for k in ev.POSE_MEASURES})
+        for base_name, base_ate in (("constant speed, straight", ate_cv), ("zero motion", ate_zero)):
+            base_rows.setdefault(base_name, {})[f"ate_{seq.name}"] = base_ate["mean"]
         times = seq.times()
         for folder, poses in (("kitti", aligned), ("kitti_unaligned", traj), ("kitti_gt", gt)):
             ev.write_kitti_trajectory(out / "trajectories" / folder / f"{seq.name}.txt", poses)
         ev.write_tum_trajectory(out / "trajectories" / "tum" / f"{seq.name}.txt", aligned, times)
         ev.write_tum_trajectory(out / "trajectories" / "tum_gt" / f"{seq.name}.txt", gt, times)
         per_seq[seq.name] = {
-            "num_frames": M, "ate": ate, "odometry": odo, "rpe": rpe, "odometry_lengths_note": lengths_note,
+            "num_frames": M, "ate": ate, "ate_direct": m["details"]["ate_direct"], "yaw": m["details"]["yaw"],
+            "odometry": odo, "rpe": rpe, "odometry_lengths_note": lengths_note, "path_length_m": m["path_m"],
             "baselines": {"constant_speed": {"ate": ate_cv, "odometry": odo_cv}, "zero_motion": {"ate": ate_zero}},
         }
-        table[f"ours ({args.checkpoint.stem})"][seq.name] = ate
+        table[ours][seq.name] = ate
+        if L != N:
+            table[f"ours, net on {N}-frame snippets"][seq.name] = m["details"]["ate_direct"]
         table["constant speed, straight (baseline)"][seq.name] = ate_cv
         table["zero motion (baseline)"][seq.name] = ate_zero
         if not args.no_figures:
@@ -241,9 +208,9 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
     print(ev.format_ate_table(table, names, title=f"ATE (Table I layout): {N}-frame snippets, mean ± std, "
                                                   f"pose net window {L} frames"))
     print(ev.format_ate_table(ev.PAPER_ATE_ROWS, names, title=PAPER_NOTE))
-    print("Full trajectories (scale-aligned): " + "; ".join(
-        f"seq {k}: t_err {v['odometry']['t_err']:.2f} %, r_err {v['odometry']['r_err']:.2f} deg/100m"
-        for k, v in per_seq.items()))
+    print(ev.format_pose_table(flat, names, rows=base_rows,
+                               title=f"Pose measures ({args.checkpoint.stem}; full trajectories chained from the "
+                                     f"{L}-frame windows, t_err/r_err/RPE after one least-squares scale)"))
     result = {
         "task": "pose", "checkpoint": str(args.checkpoint), "odometry_root": str(odo_root),
         "input_size": list(size), "pose_net_window": L, "ate_snippet_length": N,
@@ -254,8 +221,13 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
             "ate_from_net": ("the net's own 5-frame output" if L == N else
                              f"{L}-frame windows chained into {N}-frame snippets (motion j->j+1 from the window "
                              "centred on j)"),
-            "odometry": ("KITTI devkit: segments starting every 10 frames, t_err % of length, r_err deg/100 m; "
-                         "prediction aligned by one least-squares scale on the positions (both anchored at frame 0)"),
+            "ate_direct": f"the pose net run on every {N}-frame snippet directly (the paper's Table I set-up)",
+            "yaw": ("per-frame yaw = atan2(R[0,2], R[2,2]) of each frame-to-frame motion (rotation about the camera's "
+                    "vertical y axis); Pearson correlation pred/gt, spread ratio std(pred)/std(gt), total heading "
+                    "= sum of per-frame yaws, error in deg and % of |gt total|"),
+            "odometry": ("KITTI devkit: 100..800 m segments starting every 10 frames, t_err % of length, r_err "
+                         "deg/100 m; prediction aligned by one least-squares scale on the positions (both anchored at "
+                         "frame 0); null with a note when the sequence is shorter than 100 m"),
             "rpe": "1-frame relative pose error after the same scale alignment",
             "gt_camera": "camera 2 (poses/<NN>.txt re-expressed for image_2)",
         },

@@ -28,8 +28,8 @@ from .depth import (DELTA_BASE, DEPTH_CAP, DEPTH_CAP_GARG, DEPTH_METRICS, GARG_C
                     depth_errors, depth_eval_mask, evaluate_depth, garg_crop_box, resize_depth)
 from .io import (matrix_to_quaternion, quaternion_to_matrix, read_kitti_trajectory, read_kitti_trajectory_indexed,
                  read_tum_trajectory, write_kitti_trajectory, write_tum_trajectory)
-from .pose import (ODOMETRY_LENGTHS, ODOMETRY_STEP, absolute_trajectory_error, frame_yaws, odometry_errors,
-                   relative_pose_error, sequence_ate, snippet_ate, yaw_errors)
+from .pose import (ODOMETRY_LENGTHS, ODOMETRY_STEP, YAW_STD_MIN, absolute_trajectory_error, frame_yaws, odometry_errors,
+                   relative_pose_error, sequence_ate, snippet_ate, yaw_correlation, yaw_errors)
 from .tables import PAPER_ATE_ROWS, PAPER_DEPTH_ROWS, format_ate_table, format_depth_table, format_pose_table
 from .trajectory import (ATE_SNIPPET_LENGTH, gt_snippet_positions, integrate_relative_poses, path_length,
                          relative_poses, snippet_poses_from_vectors, snippet_positions_from_vectors,
@@ -43,7 +43,7 @@ __all__ = [
     "snippets_for_ate", "sequence_ate",
     "snippet_poses_from_vectors", "snippet_positions_from_vectors", "integrate_relative_poses",
     "relative_poses", "trajectory_from_snippets", "umeyama_alignment", "align_trajectory",
-    "odometry_errors", "relative_pose_error", "absolute_trajectory_error", "frame_yaws", "yaw_errors",
+    "odometry_errors", "relative_pose_error", "absolute_trajectory_error", "frame_yaws", "yaw_errors", "yaw_correlation", "YAW_STD_MIN",
     "path_length", "matrix_to_quaternion", "quaternion_to_matrix", "write_kitti_trajectory", "read_kitti_trajectory",
     "read_kitti_trajectory_indexed", "write_tum_trajectory", "read_tum_trajectory", "read_trajectory",
     "evaluate_trajectory", "format_trajectory_result", "sequence_pose_measures", "POSE_MEASURES", "constant_depth_baseline",

@@ -22,10 +22,14 @@ from .arrays import as_array, as_poses, invert, rotation_angle
 from .trajectory import gt_snippet_positions, path_length, relative_poses
 
 __all__ = ["ODOMETRY_LENGTHS", "ODOMETRY_STEP", "snippet_ate", "sequence_ate", "odometry_errors",
-           "relative_pose_error", "absolute_trajectory_error", "frame_yaws", "yaw_errors"]
+           "relative_pose_error", "absolute_trajectory_error", "YAW_STD_MIN", "frame_yaws", "yaw_correlation",
+           "yaw_errors"]
 
 ODOMETRY_LENGTHS = (100, 200, 300, 400, 500, 600, 700, 800)  #: metres, KITTI devkit segments
 ODOMETRY_STEP = 10                    #: frames between segment starts (devkit ``step_size``)
+#: rad; a per-frame yaw series spreading less than this is constant (a steady turn or a straight road):
+#: its correlation and spread ratio are undefined (rounding alone gives ~1e-17)
+YAW_STD_MIN = 1e-9
 
 
 def snippet_ate(gt_xyz, pred_xyz) -> float:
@@ -205,13 +209,24 @@ def frame_yaws(poses) -> np.ndarray:
     return np.arctan2(R[:, 0, 2], R[:, 2, 2])
 
 
+def yaw_correlation(gt_yaws, pred_yaws) -> float:
+    """Pearson correlation of two ``(K,)`` yaw series; NaN when either spreads less than :data:`YAW_STD_MIN`."""
+    g, p = as_array(gt_yaws, "gt_yaws").ravel(), as_array(pred_yaws, "pred_yaws").ravel()
+    if g.shape != p.shape or len(g) < 2:
+        raise ValueError(f"gt_yaws and pred_yaws must have the same length >= 2, got {g.shape} and {p.shape}")
+    if g.std() <= YAW_STD_MIN or p.std() <= YAW_STD_MIN:
+        return float("nan")
+    return float(np.corrcoef(g, p)[0, 1])
+
+
 def yaw_errors(gt_poses, pred_poses) -> dict:
     """Does the predicted trajectory turn with the ground truth? Per-frame yaw (:func:`frame_yaws`) compared.
 
     - ``yaw_corr``: Pearson correlation of predicted and true per-frame yaw (NaN when either is
-      constant: a correlation is undefined there, and a constant output has learnt no turn).
+      constant, std <= :data:`YAW_STD_MIN`: a correlation is undefined there, and a constant output
+      has learnt no turn).
     - ``yaw_ratio``: spread ratio ``std(pred yaw) / std(gt yaw)`` (1 = turns of the right size;
-      the issue-11 symptom is about 1/3). NaN when the ground truth does not turn at all.
+      the issue-11 symptom is about 1/3). NaN when the ground-truth yaw is constant.
     - ``heading_gt_deg`` / ``heading_pred_deg``: total heading change, the sum of the per-frame yaws
       (so a full loop is 360, not 0).
     - ``heading_err_deg = |heading_pred - heading_gt|`` and ``heading_err_pct`` = that in % of
@@ -228,10 +243,10 @@ def yaw_errors(gt_poses, pred_poses) -> dict:
         raise ValueError(f"need at least 3 poses (2 motions) for yaw statistics, got {len(G)}")
     g, p = frame_yaws(G), frame_yaws(P)
     sg, sp = float(g.std()), float(p.std())
-    corr = float(np.corrcoef(g, p)[0, 1]) if sg > 0 and sp > 0 else float("nan")
+    corr = yaw_correlation(g, p)
     hg, hp = float(np.degrees(g.sum())), float(np.degrees(p.sum()))
     err = abs(hp - hg)
-    return {"yaw_corr": corr, "yaw_ratio": sp / sg if sg > 0 else float("nan"),
+    return {"yaw_corr": corr, "yaw_ratio": sp / sg if sg > YAW_STD_MIN else float("nan"),
             "heading_gt_deg": hg, "heading_pred_deg": hp, "heading_err_deg": err,
             "heading_err_pct": 100.0 * err / abs(hg) if abs(hg) > 1e-9 else float("nan"),
             "yaw_std_gt_deg": float(np.degrees(sg)), "yaw_std_pred_deg": float(np.degrees(sp)),

@@ -83,8 +83,8 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
     out["ate"] = float(np.mean(pooled))
     out["ate_direct"] = float(np.mean(pooled_direct))
     g, p = np.concatenate(yaw_g), np.concatenate(yaw_p)
-    out["yaw_corr"] = float(np.corrcoef(g, p)[0, 1]) if g.std() > 0 and p.std() > 0 else float("nan")
-    out["yaw_ratio"] = float(p.std() / g.std()) if g.std() > 0 else float("nan")
+    out["yaw_corr"] = ev.yaw_correlation(g, p)
+    out["yaw_ratio"] = float(p.std() / g.std()) if g.std() > ev.YAW_STD_MIN else float("nan")
     out["heading_err_pct_max"] = float(np.max(heading_pct))  # NaN if any sequence's is undefined
     return out
 
