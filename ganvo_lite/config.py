@@ -33,6 +33,22 @@ class LossConfig:
     beta_momentum: float = 0.99      # EMA momentum of the auto-beta means (~last 100 steps)
     beta_scale: float = 1.0          # multiplies the auto beta (1 = the paper's ratio; ablations may lower it)
     gan_start_step: int = 0          # steps of pure L_g before D and L_d switch on (0 = from the start, the paper)
+    # --- issue 12: how beta is estimated and which D judges (the paper's form is the default) ---
+    # beta="auto": "running" = EMA ratio re-estimated every step; "frozen" = the paper's reading: mean L_g /
+    # mean L_d over beta_measure_steps from gan_start_step (D trains, adversarial weight 0 meanwhile), then fixed
+    beta_rule: Literal["running", "frozen"] = "running"
+    beta_measure_steps: int = 100    # length of the frozen rule's measuring phase (steps)
+    # out-of-view pixels of a reconstruction: "filled" = the target pasted in; "masked" = zeroed in D's real
+    # and fake inputs and out-of-view patches weigh 0 in both D losses (no signal, no shortcut)
+    disc_input: Literal["filled", "masked"] = "filled"
+    # "none" = the paper's unconditional D; "source" = D reads (source, target) vs (source, reconstruction)
+    # pairs (pix2pix), so the unwarped source (zero motion) no longer passes as real
+    disc_condition: Literal["none", "source"] = "none"
+    disc_spectral_norm: bool = False  # spectral normalisation of D's convolutions (bounds D's slope)
+    r1_weight: float = 0.0           # R1 penalty gamma/2 E||grad D(real)||^2 on D (0 = off; StyleGAN uses 1-10)
+    feature_matching: bool = False   # generator's L_d = L1 between D's stage features of real and fake (not BCE)
+    disc_downsample: int = 1         # D judges images average-pooled by this factor (D's cost ~1/factor^2)
+    disc_every: int = 1              # D is updated every k-th GAN step (the generator's term every step)
     ssim_weight: float = 0.0         # share of (1-SSIM)/2 in the photometric error (0 = paper's L1; monodepth2 0.85)
     smoothness_weight: float = 0.0   # edge-aware disparity smoothness weight (0 = off; monodepth2 uses 1e-3)
     min_reprojection: bool = False   # per-pixel min over sources instead of the sum (monodepth2 occlusion trick)

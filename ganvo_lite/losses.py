@@ -8,7 +8,7 @@ Paper notation (section IV):
   target ``I_t`` against the reconstructed target ``Î_s`` (the "fake" produced through the generator's
   depth and the pose net's motion).
 * eq. 5   ``L_final = L_g + beta * L_d`` with beta "the ratio between the expected values of L_g and L_d
-  at the end of the training" (:class:`BetaEstimator`).
+  at the end of the training" (:class:`BetaEstimator`: the paper's frozen ratio, or a running one).
 
 Normalisation of eq. 1 used here (the paper's plain sums depend on image size and are not comparable
 across resolutions): for each source ``s`` the absolute error is averaged over colour channels and over
@@ -28,6 +28,8 @@ from typing import Sequence
 import torch
 import torch.nn.functional as F
 
+from .models.checks import check_bchw
+
 __all__ = [
     "ssim_dissimilarity",
     "photometric_error",
@@ -35,15 +37,14 @@ __all__ = [
     "smoothness_loss",
     "discriminator_loss",
     "generator_adversarial_loss",
+    "patch_weights",
     "BetaEstimator",
+    "r1_penalty",
+    "feature_matching_loss",
+    "discriminator_diagnostics",
     "final_loss",
     "log_depth_spread",
 ]
-
-
-def _check_image(name: str, x: torch.Tensor) -> None:
-    if x.ndim != 4:
-        raise ValueError(f"{name} must be (B,C,H,W), got shape {tuple(x.shape)}")
 
 
 def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
@@ -53,7 +54,7 @@ def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     reflection-padded image (so the output keeps the input size); constants C1 = 0.01², C2 = 0.03² are the
     usual ones for a dynamic range of 1.
     """
-    _check_image("x", x)
+    check_bchw(x, "x")
     if y.shape != x.shape:
         raise ValueError(f"y must have the shape of x {tuple(x.shape)}, got {tuple(y.shape)}")
     c1, c2 = 0.01 ** 2, 0.03 ** 2
@@ -73,7 +74,7 @@ def photometric_error(target: torch.Tensor, warped: torch.Tensor, ssim_weight: f
     ``err = (1 - a) * |I_t - Î_s| + a * (1 - SSIM) / 2`` with ``a = ssim_weight`` (0 = the paper's pure L1;
     monodepth2 uses 0.85).
     """
-    _check_image("target", target)
+    check_bchw(target, "target")
     if warped.shape != target.shape:
         raise ValueError(f"warped must have the shape of target {tuple(target.shape)}, got {tuple(warped.shape)}")
     l1 = (target - warped).abs().mean(1, keepdim=True)  # (B,1,H,W)
@@ -145,7 +146,7 @@ def smoothness_loss(depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
     divided by its per-image mean so the term cannot be lowered by shrinking the scale; its gradients are
     down-weighted by ``exp(-|image gradient|)`` so depth may jump where the image has edges.
     """
-    _check_image("depth", depth)
+    check_bchw(depth, "depth")
     if image.shape[-2:] != depth.shape[-2:]:
         image = F.interpolate(image, size=depth.shape[-2:], mode="area")
     disp = 1.0 / depth.clamp(min=1e-6)
@@ -161,37 +162,63 @@ def smoothness_loss(depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
     return total
 
 
-def discriminator_loss(real_logits: torch.Tensor, fake_logits: torch.Tensor) -> torch.Tensor:
+def _bce_mean(logits: torch.Tensor, label: float, weight: torch.Tensor | None) -> torch.Tensor:
+    """BCE-with-logits against a constant label; mean over logits, or weighted mean ``sum(w l) / sum(w)``."""
+    target = torch.full_like(logits, label)
+    if weight is None:
+        return F.binary_cross_entropy_with_logits(logits, target)
+    per = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
+    return (per * weight).sum() / weight.sum().clamp(min=1e-6)
+
+
+def discriminator_loss(real_logits: torch.Tensor, fake_logits: torch.Tensor,
+                       real_weight: torch.Tensor | None = None, fake_weight: torch.Tensor | None = None) -> torch.Tensor:
     """D's side of eq. 4, as a loss to minimise: ``-(E[log D(I)] + E[log(1 - D(Î))])``.
 
     ``real_logits`` are D's logits on real targets, ``fake_logits`` on reconstructions (computed from
     *detached* reconstructions in the D step, so this loss never moves depth or pose). With
     ``D = sigmoid(logit)`` this is ``BCE(real, 1) + BCE(fake, 0)``, each averaged over all logits
-    (D may be a PatchGAN returning a ``(B,1,h,w)`` map: every patch is one judgement).
+    (D may be a PatchGAN returning a ``(B,1,h,w)`` map: every patch is one judgement). Optional weights
+    of the logits' shape (e.g. :func:`patch_weights`) turn each average into a weighted one.
     """
-    real = F.binary_cross_entropy_with_logits(real_logits, torch.ones_like(real_logits))
-    fake = F.binary_cross_entropy_with_logits(fake_logits, torch.zeros_like(fake_logits))
-    return real + fake
+    return _bce_mean(real_logits, 1.0, real_weight) + _bce_mean(fake_logits, 0.0, fake_weight)
 
 
-def generator_adversarial_loss(fake_logits: torch.Tensor) -> torch.Tensor:
+def generator_adversarial_loss(fake_logits: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
     """The generator's side of eq. 4 in its non-saturating form: ``-E[log D(Î)] = BCE(fake, 1)``.
 
     Minimising ``log(1 - D(Î))`` (the literal eq. 4) has vanishing gradients exactly when D wins
     (D(Î) -> 0), which is early in training; ``-log D(Î)`` has the same fixed point and strong gradients
-    there (Goodfellow et al. 2014, section 3).
+    there (Goodfellow et al. 2014, section 3). ``weight`` as in :func:`discriminator_loss`.
     """
-    return F.binary_cross_entropy_with_logits(fake_logits, torch.ones_like(fake_logits))
+    return _bce_mean(fake_logits, 1.0, weight)
+
+
+def patch_weights(valid: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Share of valid pixels under each of D's patch logits: ``valid (M,1,H,W)`` 0/1 -> ``(M,1,h,w)``.
+
+    An adaptive average over the ``(h, w)`` grid of D's output (each logit's stride cell), so a patch that
+    lies wholly out of view weighs 0 in the masked D losses and a half-valid one 0.5.
+    """
+    check_bchw(valid, "valid", channels=1)
+    return F.adaptive_avg_pool2d(valid.float(), size)
 
 
 class BetaEstimator:
-    """beta = E[L_g] / E[L_d] (paper section IV-E), estimated with running means.
+    """beta = E[L_g] / E[L_d] (paper section IV-E), by one of two rules (``LossConfig.beta_rule``).
 
-    ``update(l_g, l_d)`` folds one step's values into exponential moving averages with the given
-    ``momentum`` (``m_new = momentum * m + (1 - momentum) * x``; the first update sets the means) and
-    returns the current ratio. Bias: with ``momentum=0`` it is the last step's ratio; with momentum close
-    to 1 it approximates the ratio of expectations over roughly the last ``1/(1-momentum)`` steps —
-    "at the end of training" in the paper's words. ``state_dict``/``load_state_dict`` make it resumable.
+    * **running** (``update``): exponential moving averages with the given ``momentum``
+      (``m_new = momentum * m + (1 - momentum) * x``; the first update sets the means), re-estimated every
+      step. With ``momentum=0`` it is the last step's ratio; with momentum close to 1 it approximates the
+      ratio over roughly the last ``1/(1-momentum)`` steps.
+    * **frozen** (``measure`` then ``freeze``): the paper's literal reading — beta is *one number*, "the
+      ratio between the expected values of L_g and L_d". The expectations are plain means over a measuring
+      phase (``measure`` adds one step's values), after which ``freeze`` fixes beta for the rest of the run;
+      later ``update``/``measure`` calls do not change it.
+
+    ``value`` is the frozen ratio once frozen, else the running one (0 before anything was seen: no
+    adversarial weight until L_d has been observed). ``state_dict``/``load_state_dict`` make it resumable
+    (checkpoints written before the frozen rule existed load as running estimators).
     """
 
     def __init__(self, momentum: float = 0.99, eps: float = 1e-8):
@@ -199,10 +226,17 @@ class BetaEstimator:
             raise ValueError(f"momentum must be in [0, 1), got {momentum}")
         self.momentum = momentum
         self.eps = eps
-        self.mean_g: float | None = None
+        self.mean_g: float | None = None   # running (EMA) means
         self.mean_d: float | None = None
+        self.sum_g = 0.0                   # measuring phase of the frozen rule: plain sums and count
+        self.sum_d = 0.0
+        self.count = 0
+        self.frozen: float | None = None
 
     def update(self, l_g: float, l_d: float) -> float:
+        """Fold one step into the running means; returns :attr:`value`."""
+        if self.frozen is not None:
+            return self.frozen
         l_g, l_d = float(l_g), float(l_d)
         if self.mean_g is None:
             self.mean_g, self.mean_d = l_g, l_d
@@ -212,20 +246,82 @@ class BetaEstimator:
             self.mean_d = m * self.mean_d + (1 - m) * l_d
         return self.value
 
+    def measure(self, l_g: float, l_d: float) -> None:
+        """Add one step of the measuring phase (frozen rule); ignored once frozen."""
+        if self.frozen is None:
+            self.sum_g += float(l_g)
+            self.sum_d += float(l_d)
+            self.count += 1
+
+    def freeze(self) -> float:
+        """Fix beta = mean(L_g) / mean(L_d) over the measured steps (idempotent); returns it."""
+        if self.frozen is None:
+            if self.count == 0:
+                raise ValueError("BetaEstimator.freeze: no step was measured (beta_measure_steps must be > 0)")
+            self.frozen = self.sum_g / max(self.sum_d, self.eps)
+        return self.frozen
+
     @property
     def value(self) -> float:
-        """Current ratio; 0 before the first update (no adversarial weight until L_d has been seen)."""
+        """Current beta (see the class docstring)."""
+        if self.frozen is not None:
+            return self.frozen
         if self.mean_g is None:
             return 0.0
         return self.mean_g / max(self.mean_d, self.eps)
 
     def state_dict(self) -> dict:
-        return {"momentum": self.momentum, "mean_g": self.mean_g, "mean_d": self.mean_d}
+        return {"momentum": self.momentum, "mean_g": self.mean_g, "mean_d": self.mean_d,
+                "sum_g": self.sum_g, "sum_d": self.sum_d, "count": self.count, "frozen": self.frozen}
 
     def load_state_dict(self, state: dict) -> None:
         self.momentum = float(state["momentum"])
         self.mean_g = None if state["mean_g"] is None else float(state["mean_g"])
         self.mean_d = None if state["mean_d"] is None else float(state["mean_d"])
+        self.sum_g = float(state.get("sum_g", 0.0))
+        self.sum_d = float(state.get("sum_d", 0.0))
+        self.count = int(state.get("count", 0))
+        self.frozen = None if state.get("frozen") is None else float(state["frozen"])
+
+
+def r1_penalty(real_logits: torch.Tensor, real: torch.Tensor, weight: float) -> torch.Tensor:
+    """R1 regulariser of D (Mescheder et al. 2018): ``weight / 2 * E_x ||grad_x sum(D(x))||^2`` on real inputs.
+
+    ``real (B,C,H,W)``: D's real inputs, with ``requires_grad``; ``real_logits = D(real)`` (a patch map is
+    summed per image: the gradient of the image's total judgement). The graph is kept (``create_graph``)
+    so the penalty trains D. Penalising D's slope at the real data keeps it from becoming so sharp that
+    its gradient on the generator points anywhere but towards the data.
+    """
+    check_bchw(real, "real")
+    if not real.requires_grad:
+        raise ValueError("r1_penalty: real must require grad (D's logits must be computed from it)")
+    (grad,) = torch.autograd.grad(real_logits.sum(), real, create_graph=True)
+    return 0.5 * weight * grad.pow(2).flatten(1).sum(1).mean()
+
+
+def feature_matching_loss(real_feats: Sequence[torch.Tensor], fake_feats: Sequence[torch.Tensor]) -> torch.Tensor:
+    """Generator term that matches D's features instead of fooling its output (Salimans et al. 2016; the
+    paired, per-image L1 form of pix2pixHD since every reconstruction has its own real target):
+    mean over D's stages of ``mean |f_i(fake) - f_i(real)|``, real features detached (a target, not moved)."""
+    if len(real_feats) == 0 or len(real_feats) != len(fake_feats):
+        raise ValueError(f"need one real and one fake feature map per stage, got {len(real_feats)} and {len(fake_feats)}")
+    total = fake_feats[0].new_zeros(())
+    for r, f in zip(real_feats, fake_feats):
+        if r.shape != f.shape:
+            raise ValueError(f"real and fake features differ in shape: {tuple(r.shape)} vs {tuple(f.shape)}")
+        total = total + (f - r.detach()).abs().mean()
+    return total / len(real_feats)
+
+
+def discriminator_diagnostics(real_logits: torch.Tensor, fake_logits: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Who is winning the game, per step: D's accuracy on real (``logit > 0``) and on fake (``logit < 0``)
+    patches, the mean ``D(real)``, ``D(fake)`` (sigmoid) and their gap ``D(real) - D(fake)`` (0 = D cannot
+    tell them apart, 1 = D is certain). Scalars, no gradient."""
+    with torch.no_grad():
+        real_logits, fake_logits = real_logits.float(), fake_logits.float()
+        d_real, d_fake = torch.sigmoid(real_logits).mean(), torch.sigmoid(fake_logits).mean()
+        return {"d_real": d_real, "d_fake": d_fake, "d_gap": d_real - d_fake,
+                "d_acc_real": (real_logits > 0).float().mean(), "d_acc_fake": (fake_logits < 0).float().mean()}
 
 
 def final_loss(l_g: torch.Tensor, l_d: torch.Tensor, beta: float) -> torch.Tensor:
@@ -239,5 +335,5 @@ def log_depth_spread(depth: torch.Tensor) -> torch.Tensor:
     depth ``(B,1,H,W)`` -> scalar. A healthy road scene spans ~2-80 m (spread ~0.4-1.2); the failure mode
     of unsupervised depth is a constant depth map (spread -> 0) with the translation shrinking with it.
     """
-    _check_image("depth", depth)
+    check_bchw(depth, "depth")
     return depth.clamp(min=1e-6).log().flatten(1).std(1).mean()

@@ -129,6 +129,68 @@ def test_beta_estimator_running_ratio():
         losses.BetaEstimator(momentum=1.0)
 
 
+def test_beta_estimator_frozen_rule_is_the_plain_mean_ratio_and_stays_fixed():
+    est = losses.BetaEstimator(momentum=0.9)
+    for g, d in ((0.3, 0.6), (0.1, 1.0), (0.2, 0.8)):
+        est.measure(g, d)
+    assert est.value == 0.0                        # nothing frozen and no running mean yet
+    # E[L_g] = 0.6 / 3 = 0.2, E[L_d] = 2.4 / 3 = 0.8 -> 0.25
+    assert est.freeze() == pytest.approx(0.25)
+    est.measure(5.0, 0.1)
+    assert est.update(5.0, 0.1) == pytest.approx(0.25) and est.value == pytest.approx(0.25)
+    assert est.freeze() == pytest.approx(0.25)     # idempotent
+    restored = losses.BetaEstimator()
+    restored.load_state_dict(est.state_dict())
+    assert restored.value == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="measured"):
+        losses.BetaEstimator().freeze()
+
+
+def test_beta_estimator_reads_checkpoints_without_the_frozen_fields():
+    est = losses.BetaEstimator()
+    est.load_state_dict({"momentum": 0.9, "mean_g": 0.2, "mean_d": 0.4})
+    assert est.value == pytest.approx(0.5) and est.frozen is None
+
+
+def test_r1_penalty_equals_hand_gradient_norm():
+    # D(x) = sum_c w_c x_c per pixel (a 1x1 convolution): grad of the summed logits wrt x is w_c at every
+    # pixel, so ||grad||^2 = H * W * sum_c w_c^2 for every image
+    w = torch.tensor([0.5, -1.0, 2.0])
+    conv = torch.nn.Conv2d(3, 1, 1, bias=False)
+    with torch.no_grad():
+        conv.weight.copy_(w.view(1, 3, 1, 1))
+    x = torch.rand(2, 3, 4, 5).requires_grad_(True)
+    got = losses.r1_penalty(conv(x), x, weight=10.0)
+    assert got.item() == pytest.approx(0.5 * 10.0 * 4 * 5 * (0.25 + 1.0 + 4.0), rel=1e-6)
+    got.backward()   # create_graph: the penalty trains D's weights (d/dw_c = weight * H * W * w_c)
+    assert torch.allclose(conv.weight.grad.view(3), 10.0 * 20 * w)
+    with pytest.raises(ValueError, match="require grad"):
+        losses.r1_penalty(conv(x.detach()), x.detach(), 1.0)
+
+
+def test_feature_matching_hand_value():
+    real = [torch.zeros(1, 2, 2, 2), torch.ones(1, 1, 1, 1)]
+    fake = [torch.full((1, 2, 2, 2), 0.5, requires_grad=True), torch.full((1, 1, 1, 1), 3.0, requires_grad=True)]
+    got = losses.feature_matching_loss(real, fake)
+    assert got.item() == pytest.approx((0.5 + 2.0) / 2)
+    got.backward()
+    assert torch.allclose(fake[0].grad, torch.full((1, 2, 2, 2), 0.5 / 8))
+    with pytest.raises(ValueError, match="stage"):
+        losses.feature_matching_loss(real, fake[:1])
+
+
+def test_discriminator_diagnostics_hand_values():
+    real = torch.tensor([2.0, -1.0, 3.0, 0.5])    # 3 of 4 judged real
+    fake = torch.tensor([-2.0, 1.0])               # 1 of 2 judged fake
+    d = losses.discriminator_diagnostics(real, fake)
+    sig = lambda v: 1 / (1 + math.exp(-v))
+    d_real = (sig(2) + sig(-1) + sig(3) + sig(0.5)) / 4
+    d_fake = (sig(-2) + sig(1)) / 2
+    assert d["d_acc_real"].item() == pytest.approx(0.75) and d["d_acc_fake"].item() == pytest.approx(0.5)
+    assert d["d_real"].item() == pytest.approx(d_real, rel=1e-6)
+    assert d["d_gap"].item() == pytest.approx(d_real - d_fake, rel=1e-5)
+
+
 def test_final_loss_is_eq5():
     assert losses.final_loss(torch.tensor(0.3), torch.tensor(0.7), 0.5).item() == pytest.approx(0.65)
 

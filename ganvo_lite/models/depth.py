@@ -24,6 +24,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from .checks import check_bchw
 from .config import ModelConfig
 
 
@@ -58,12 +59,6 @@ def tanh_to_disparity(t: torch.Tensor, min_depth: float, max_depth: float) -> to
 def disparity_to_depth(disp: torch.Tensor, min_depth: float, max_depth: float) -> torch.Tensor:
     """``1 / disp``, clamped to ``[min_depth, max_depth]`` (the bounds are exact only up to round-off)."""
     return (1.0 / disp).clamp(min_depth, max_depth)
-
-
-def _check_image(img: torch.Tensor, name: str = "img") -> None:
-    if not isinstance(img, torch.Tensor) or img.dim() != 4 or img.shape[1] != 3:
-        shape = tuple(img.shape) if isinstance(img, torch.Tensor) else type(img).__name__
-        raise ValueError(f"{name} must be a (B, 3, H, W) tensor, got {shape}")
 
 
 class Encoder(nn.Module):
@@ -185,7 +180,7 @@ class DepthNet(nn.Module):
     def forward(self, img: torch.Tensor, return_disp: bool = False):
         """Depth pyramid ``list[(B, 1, H/2^s, W/2^s)]``; with ``return_disp=True`` also the disparities
         (same shapes, in ``[1/max_depth, 1/min_depth]``) as a second list, e.g. for a smoothness loss."""
-        _check_image(img)
+        check_bchw(img, "img", channels=3)
         if self.channels_last:
             img = img.contiguous(memory_format=torch.channels_last)
         feats = self.encoder(img)

@@ -16,13 +16,16 @@ import contextlib
 from dataclasses import dataclass, field
 
 import torch
+import torch.distributed as dist
 import torch.nn.functional as F
 
 from .. import losses
-from ..config import Config
+from ..config import Config, LossConfig
 from ..errors import NonFiniteLossError
+from ..geometry import inverse_warp, pose_vec_to_mat
 
-__all__ = ["Optimisers", "make_optimisers", "learning_rates", "forward_snippet", "train_step", "split_snippet"]
+__all__ = ["Optimisers", "make_optimisers", "learning_rates", "forward_snippet", "train_step", "split_snippet",
+           "reconstructed_targets", "discriminator_inputs", "check_gan_config"]
 
 
 @dataclass
@@ -40,6 +43,7 @@ def make_optimisers(models: dict, cfg: Config) -> Optimisers:
     gen = torch.optim.Adam(gen_params, lr=t.lr, betas=(t.adam_beta1, t.adam_beta2), weight_decay=t.weight_decay)
     disc = None
     if cfg.loss.gan:
+        _check_disc_variant(models["disc"], cfg.loss)
         disc = torch.optim.Adam(models["disc"].parameters(), lr=t.lr_disc, betas=(t.adam_beta1, t.adam_beta2),
                                 weight_decay=t.weight_decay)
     scalers = {}
@@ -47,6 +51,17 @@ def make_optimisers(models: dict, cfg: Config) -> Optimisers:
         device_type = next(models["depth"].parameters()).device.type
         scalers = {"gen": torch.amp.GradScaler(device_type), "disc": torch.amp.GradScaler(device_type)}
     return Optimisers(gen=gen, disc=disc, scalers=scalers)
+
+
+def _check_disc_variant(disc, lc: LossConfig) -> None:
+    """The GAN settings must make sense and D must have been built for them
+    (:func:`ganvo_lite.models.discriminator.build_discriminator`): a conditional D reads 6 channels."""
+    check_gan_config(lc)
+    want = 6 if lc.disc_condition == "source" else 3
+    have = getattr(getattr(disc, "module", disc), "in_channels", 3)
+    if have != want:
+        raise ValueError(f"loss.disc_condition={lc.disc_condition!r} needs a D with {want} input channels, the "
+                         f"models hold one with {have}: build D with models.discriminator.build_discriminator")
 
 
 def learning_rates(cfg: Config, step: int) -> tuple[float, float]:
@@ -83,10 +98,9 @@ def forward_snippet(models: dict, batch: dict, cfg: Config, amp: str = "none") -
 
     batch: ``imgs (B,N,3,H,W)``, ``K (B,3,3)``. Returns a dict with ``target (B,3,H,W)``, ``depths``
     (list of ``(B,1,h,w)``), ``pose (B,N-1,6)``, ``warped``/``valid`` (full-res, scale 0, one per source),
-    ``l_g`` (scalar, averaged over scales when ``cfg.loss.multiscale``) and ``l_smooth``.
+    ``sources`` (the unwarped sources, ``(B,3,H,W)`` each), ``l_g`` (scalar, averaged over scales when
+    ``cfg.loss.multiscale``) and ``l_smooth``.
     """
-    from ..geometry import inverse_warp, pose_vec_to_mat
-
     imgs, K = batch["imgs"], batch["K"]
     target, sources = split_snippet(imgs)
     device = imgs.device
@@ -120,8 +134,8 @@ def forward_snippet(models: dict, batch: dict, cfg: Config, amp: str = "none") -
     if lc.smoothness_weight > 0:
         for s, depth in enumerate(depths):  # weight 1/2^s: coarse scales cover more pixels per value
             l_smooth = l_smooth + losses.smoothness_loss(depth, target) / 2 ** s
-    return {"target": target, "depths": depths, "pose": pose, "warped": warped0, "valid": valid0,
-            "l_g": l_g, "l_smooth": l_smooth}
+    return {"target": target, "sources": sources, "depths": depths, "pose": pose, "warped": warped0,
+            "valid": valid0, "l_g": l_g, "l_smooth": l_smooth}
 
 
 def reconstructed_targets(out: dict) -> torch.Tensor:
@@ -133,11 +147,60 @@ def reconstructed_targets(out: dict) -> torch.Tensor:
     return torch.cat(fakes, 0)
 
 
+def check_gan_config(lc: LossConfig) -> None:
+    """Raise ``ValueError`` naming the field when a GAN setting of ``cfg.loss`` has no meaning."""
+    choices = {"beta_rule": ("running", "frozen"), "disc_input": ("filled", "masked"),
+               "disc_condition": ("none", "source")}
+    for name, allowed in choices.items():
+        if getattr(lc, name) not in allowed:
+            raise ValueError(f"loss.{name} must be one of {allowed}, got {getattr(lc, name)!r}")
+    for name in ("disc_downsample", "disc_every"):
+        if int(getattr(lc, name)) < 1:
+            raise ValueError(f"loss.{name} must be >= 1, got {getattr(lc, name)!r}")
+    if lc.beta_rule == "frozen" and lc.beta == "auto" and lc.beta_measure_steps < 1:
+        raise ValueError(f"loss.beta_measure_steps must be >= 1 for beta_rule='frozen', got {lc.beta_measure_steps}")
+    if lc.r1_weight < 0:
+        raise ValueError(f"loss.r1_weight must be >= 0, got {lc.r1_weight}")
+
+
+def discriminator_inputs(out: dict, lc: LossConfig):
+    """D's inputs for the variant in ``lc``: ``(real (M,C,h,w), fake (B*(N-1),C,h,w), mask)``.
+
+    * ``disc_input="filled"`` (the paper's set-up here): fake = warped source with the target pasted into
+      its out-of-view pixels, real = the target (``M = B``; the same image for every source); mask None.
+    * ``"masked"``: out-of-view pixels are zeroed in the fake *and* in its real partner (``M = B*(N-1)``)
+      and ``mask (M,1,h,w)`` is the valid mask, which weighs D's patch judgements
+      (:func:`ganvo_lite.losses.patch_weights`): what lies out of view neither reaches D nor counts.
+    * ``disc_condition="source"``: every image is stacked with the source it came from (``C = 6``),
+      pairs (source, target) vs (source, reconstruction).
+    * ``disc_downsample=f > 1``: everything is average-pooled by ``f`` (``h, w = H // f, W // f``).
+    """
+    target, warped, valid, sources = out["target"], out["warped"], out["valid"], out["sources"]
+    mask = None
+    if lc.disc_input == "masked":
+        fakes = [w * v for w, v in zip(warped, valid)]
+        reals = [target * v for v in valid]
+        mask = torch.cat(valid, 0).float()
+    else:
+        fakes = [w * v + target * (1 - v) for w, v in zip(warped, valid)]
+        reals = [target] * len(fakes)
+    if lc.disc_condition == "source":
+        fakes = [torch.cat([s, f], 1) for s, f in zip(sources, fakes)]
+        reals = [torch.cat([s, r], 1) for s, r in zip(sources, reals)]
+    elif lc.disc_input != "masked":
+        reals = reals[:1]  # one copy of the target is enough: the copies are identical
+    real, fake = torch.cat(reals, 0), torch.cat(fakes, 0)
+    if lc.disc_downsample > 1:
+        f = lc.disc_downsample
+        real, fake = F.avg_pool2d(real, f), F.avg_pool2d(fake, f)
+        mask = None if mask is None else F.avg_pool2d(mask, f)
+    return real, fake, mask
+
+
 def _check_finite(step: int, values: dict, where: str, distributed: bool) -> None:
     bad = {k: float(v.detach()) for k, v in values.items() if not torch.isfinite(v.detach()).all()}
     flag = torch.tensor([1.0 if bad else 0.0])
     if distributed:  # every rank must stop together, or the others hang in the next all-reduce
-        import torch.distributed as dist
         if dist.get_backend() == "nccl":
             flag = flag.cuda()
         dist.all_reduce(flag)
@@ -162,6 +225,19 @@ def _backward_step(loss, params, opt, scaler, clip):
         opt.step()
 
 
+def _beta(lc: LossConfig, beta_est: losses.BetaEstimator, step: int, l_g: float, l_adv: float) -> float:
+    """This step's weight of L_d: a fixed number, the running ratio, or the paper's frozen ratio (0 while
+    its expectations are being measured, the first ``beta_measure_steps`` GAN steps)."""
+    if lc.beta != "auto":
+        return float(lc.beta)
+    if lc.beta_rule == "running":
+        return lc.beta_scale * beta_est.update(l_g, l_adv)
+    if step < lc.gan_start_step + lc.beta_measure_steps:
+        beta_est.measure(l_g, l_adv)
+        return 0.0
+    return lc.beta_scale * beta_est.freeze()
+
+
 def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_est: losses.BetaEstimator,
                step: int, distributed: bool = False) -> dict[str, float]:
     """One optimisation step; returns the logged values as floats.
@@ -182,17 +258,22 @@ def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_es
     log = {"l_g": out["l_g"]}
     # --- D update (eq. 4, D maximises V): real target vs detached reconstruction ---
     if use_gan:
-        fake = reconstructed_targets(out)
-        with autocast_context(device, tc.amp):
-            d_real = models["disc"](out["target"])
+        real, fake, mask = discriminator_inputs(out, lc)
+        update_disc = (step - lc.gan_start_step) % lc.disc_every == 0
+        real_in = real.detach().requires_grad_(update_disc and lc.r1_weight > 0)
+        with autocast_context(device, tc.amp), torch.set_grad_enabled(update_disc):
+            d_real = models["disc"](real_in)
             d_fake = models["disc"](fake.detach())
-        l_disc = losses.discriminator_loss(d_real.float(), d_fake.float())
-        _check_finite(step, {"l_disc": l_disc, "l_g": out["l_g"]}, "discriminator step", distributed)
-        opts.disc.zero_grad(set_to_none=True)
-        _backward_step(l_disc, models["disc"].parameters(), opts.disc, opts.scalers.get("disc"), tc.grad_clip)
-        log["l_disc"] = l_disc
-        log["d_real"] = torch.sigmoid(d_real.float()).mean()
-        log["d_fake"] = torch.sigmoid(d_fake.float()).mean()
+        log.update(losses.discriminator_diagnostics(d_real, d_fake))
+        weight = None if mask is None else losses.patch_weights(mask, d_fake.shape[-2:])  # (M,1,h,w)
+        if update_disc:
+            l_disc = losses.discriminator_loss(d_real.float(), d_fake.float(), weight, weight)
+            if lc.r1_weight > 0:
+                l_disc = l_disc + losses.r1_penalty(d_real.float(), real_in, lc.r1_weight)
+            _check_finite(step, {"l_disc": l_disc, "l_g": out["l_g"]}, "discriminator step", distributed)
+            opts.disc.zero_grad(set_to_none=True)
+            _backward_step(l_disc, models["disc"].parameters(), opts.disc, opts.scalers.get("disc"), tc.grad_clip)
+            log["l_disc"] = l_disc
     # --- E/G/pose update (eq. 5): L_g + beta * non-saturating adversarial term ---
     total = out["l_g"] + lc.smoothness_weight * out["l_smooth"]
     if use_gan:
@@ -201,16 +282,21 @@ def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_es
             p.requires_grad_(False)
         try:
             with autocast_context(device, tc.amp):
-                d_fake_g = disc(fake)
-            l_adv = losses.generator_adversarial_loss(d_fake_g.float())
+                if lc.feature_matching:
+                    _, fake_feats = disc(fake, return_features=True)
+                    with torch.no_grad():  # paired: the target once per source, in the order of fake
+                        _, real_feats = disc(real.repeat(fake.shape[0] // real.shape[0], 1, 1, 1),
+                                             return_features=True)
+                    l_adv = losses.feature_matching_loss([f.float() for f in real_feats],
+                                                         [f.float() for f in fake_feats])
+                else:
+                    l_adv = losses.generator_adversarial_loss(disc(fake).float(), weight)
         finally:
             for p in disc.parameters():
                 p.requires_grad_(True)
-        if lc.beta == "auto":
-            beta = lc.beta_scale * beta_est.update(out["l_g"].item(), l_adv.item())
-        else:
-            beta = float(lc.beta)
-        total = losses.final_loss(total, l_adv, beta)  # eq. 5
+        beta = _beta(lc, beta_est, step, out["l_g"].item(), l_adv.item())
+        if beta > 0:
+            total = losses.final_loss(total, l_adv, beta)  # eq. 5
         log["l_adv"] = l_adv
         log["beta"] = torch.tensor(beta)
     log["loss"] = total
