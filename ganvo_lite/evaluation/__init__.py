@@ -26,7 +26,7 @@ from .benchmark import (POSE_MEASURES, TRAJECTORY_FORMATS, evaluate_trajectory, 
                         sequence_pose_measures)
 from .depth import (DELTA_BASE, DEPTH_CAP, DEPTH_CAP_GARG, DEPTH_METRICS, GARG_CROP, MIN_DEPTH, depth_error_image,
                     depth_errors, depth_eval_mask, evaluate_depth, garg_crop_box, resize_depth)
-from .io import (matrix_to_quaternion, quaternion_to_matrix, read_kitti_trajectory, read_kitti_trajectory_indexed,
+from .io import (kitti_columns, matrix_to_quaternion, quaternion_to_matrix, read_kitti_trajectory, read_kitti_trajectory_indexed,
                  read_tum_trajectory, write_kitti_trajectory, write_tum_trajectory)
 from .pose import (ODOMETRY_LENGTHS, ODOMETRY_STEP, YAW_STD_MIN, absolute_trajectory_error, frame_yaws, odometry_errors,
                    relative_pose_error, sequence_ate, snippet_ate, yaw_correlation, yaw_errors)
@@ -45,7 +45,7 @@ __all__ = [
     "relative_poses", "trajectory_from_snippets", "umeyama_alignment", "align_trajectory",
     "odometry_errors", "relative_pose_error", "absolute_trajectory_error", "frame_yaws", "yaw_errors", "yaw_correlation", "YAW_STD_MIN",
     "path_length", "matrix_to_quaternion", "quaternion_to_matrix", "write_kitti_trajectory", "read_kitti_trajectory",
-    "read_kitti_trajectory_indexed", "write_tum_trajectory", "read_tum_trajectory", "read_trajectory",
+    "read_kitti_trajectory_indexed", "kitti_columns", "write_tum_trajectory", "read_tum_trajectory", "read_trajectory",
     "evaluate_trajectory", "format_trajectory_result", "sequence_pose_measures", "POSE_MEASURES", "constant_depth_baseline",
     "constant_velocity_baseline", "constant_velocity_snippets", "format_depth_table",
     "format_ate_table", "format_pose_table", "PAPER_DEPTH_ROWS", "PAPER_ATE_ROWS",

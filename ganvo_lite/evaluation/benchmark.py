@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import DataFormatError
 from .alignment import ALIGNMENTS
 from .arrays import as_poses, invert
-from .io import read_kitti_trajectory_indexed, read_tum_trajectory
+from .io import kitti_columns, read_kitti_trajectory_indexed, read_tum_trajectory
 from .pose import (ODOMETRY_LENGTHS, absolute_trajectory_error, odometry_errors, relative_pose_error, sequence_ate,
                    yaw_errors)
 from .trajectory import ATE_SNIPPET_LENGTH, path_length, snippets_for_ate, trajectory_from_snippets
@@ -103,7 +103,7 @@ def evaluate_trajectory(gt, pred, format: str = "kitti", align: str = "scale") -
     if isinstance(pred, (str, os.PathLike)):
         pred_name = Path(pred)
         pred_keys, P = read_trajectory(pred, format)
-        if format == "kitti" and len(P) != len(G) and np.array_equal(pred_keys, np.arange(len(P))):
+        if format == "kitti" and len(P) != len(G) and kitti_columns(pred) == 12:
             raise DataFormatError(pred, f"{len(P)} poses of 12 numbers but the ground truth has {len(G)}: a file "
                                         "covering a subset of the frames needs a frame index first (13 columns)")
     elif isinstance(pred, tuple):
@@ -122,14 +122,15 @@ def evaluate_trajectory(gt, pred, format: str = "kitti", align: str = "scale") -
     Gm = G[idx]
     result = {"align": align, "num_gt_frames": int(len(G)), "num_matched": int(len(idx)),
               "path_length_m": float(path_length(G)[-1])}
-    if result["path_length_m"] > min(ODOMETRY_LENGTHS):
+    try:
         odo = odometry_errors(G, P, align=align, pred_frames=idx)
         result.update(t_err=odo["t_err"], r_err=odo["r_err"], num_segments=odo["num_segments"],
                       per_length=odo["per_length"], odometry_note=None)
-    else:
-        result.update(t_err=None, r_err=None, num_segments=0, per_length={},
-                      odometry_note=(f"the ground-truth path is {result['path_length_m']:.1f} m long: no KITTI "
-                                     f"devkit segment ({min(ODOMETRY_LENGTHS)}..{max(ODOMETRY_LENGTHS)} m) fits"))
+    except ValueError as exc:  # no devkit segment: say why instead of giving a number
+        note = (f"the ground-truth path is {result['path_length_m']:.1f} m long: no KITTI devkit segment "
+                f"({min(ODOMETRY_LENGTHS)}..{max(ODOMETRY_LENGTHS)} m) fits"
+                if result["path_length_m"] <= min(ODOMETRY_LENGTHS) else str(exc))
+        result.update(t_err=None, r_err=None, num_segments=0, per_length={}, odometry_note=note)
     result["ate"] = absolute_trajectory_error(Gm, P, align)["ate_rmse"]
     pairs = np.flatnonzero(np.diff(idx) == 1)  # consecutive predicted frames (i, i+1)
     if pairs.size:

@@ -14,7 +14,7 @@ from ..fileio import atomic_write
 from .arrays import as_array, as_poses
 
 __all__ = ["matrix_to_quaternion", "quaternion_to_matrix", "write_kitti_trajectory", "read_kitti_trajectory",
-           "read_kitti_trajectory_indexed",
+           "read_kitti_trajectory_indexed", "kitti_columns",
            "write_tum_trajectory", "read_tum_trajectory"]
 
 
@@ -77,6 +77,14 @@ def read_kitti_trajectory(path: str | os.PathLike) -> np.ndarray:
     See :func:`read_kitti_trajectory_indexed` for the frame indices of a 13-column file.
     """
     return read_kitti_trajectory_indexed(path)[1]
+
+
+def kitti_columns(path: str | os.PathLike) -> int:
+    """Numbers on the first non-empty line of a KITTI trajectory file (12, or 13 with a frame index)."""
+    for line in read_text(path).splitlines():
+        if line.strip():
+            return len(line.split())
+    raise DataFormatError(path, "no poses (empty file)")
 
 
 def read_kitti_trajectory_indexed(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:

@@ -138,6 +138,9 @@ def odometry_errors(gt_poses, pred_poses, align: str = "scale",
             E = invert(invert(full[f]) @ full[l]) @ (invert(G[f]) @ G[l])
             rows.append((float(L), np.linalg.norm(E[:3, 3]) / L, float(rotation_angle(E[:3, :3])) / L))
     if not rows:
+        if dist[-1] > min(lengths):
+            raise ValueError(f"no segment of {min(lengths):g} m or more has both its ends among the "
+                             f"{len(idx)} predicted frames (the ground-truth path is {dist[-1]:.1f} m long)")
         raise ValueError(f"no segment of length {min(lengths):g} m fits: the ground-truth path is only "
                          f"{dist[-1]:.1f} m long (pass shorter `lengths`)")
     arr = np.array(rows)
