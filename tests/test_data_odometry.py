@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ganvo_lite.data import kitti, odometry
+from ganvo_lite.data.dataset import SnippetDataset
 from ganvo_lite.errors import DataFormatError
 
 # sequence 00's calib.txt (as published), written by hand
@@ -146,8 +147,6 @@ def test_grey_camera_0_sequence_reads_as_three_channels(tmp_path):
 
 
 def test_grey_sequence_snippets_and_strict_tr(tmp_path):
-    from ganvo_lite.data.dataset import SnippetDataset
-
     frames = _write_grey_sequence(tmp_path)
     ds = SnippetDataset.from_kitti_odometry(tmp_path, ["07"], snippet_length=3, size=(10, 24), camera=0)
     item = ds[0]

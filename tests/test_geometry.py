@@ -14,6 +14,8 @@ import pytest
 import torch
 
 from ganvo_lite import geometry as g
+from ganvo_lite.data import kitti, splits
+from ganvo_lite.fileio import read_png
 
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
 #: both implementations of the warp: every warp test below runs on each (they must agree)
@@ -728,9 +730,6 @@ def test_validity_of_the_two_warps_differs_only_in_the_documented_band():
 
 def test_literal_and_fused_warps_agree_on_the_miniature_dataset(mini_root):
     """Real files: test-drive frames, their ground-truth depth and the ground-truth relative pose."""
-    from ganvo_lite.data import kitti, splits
-    from ganvo_lite.fileio import read_png
-
     entries = splits.read_split(mini_root / "splits" / "eigen_test_files.txt")
     drive_name = splits.drives_of(entries)[0]
     drive = kitti.RawDrive(mini_root / "raw", *drive_name.split("/"))

@@ -16,6 +16,7 @@ from ganvo_lite.__main__ import main
 from ganvo_lite.data import kitti, odometry
 from ganvo_lite.errors import DataFormatError
 from ganvo_lite.fileio import write_png
+from ganvo_lite.training import load_checkpoint
 
 H0, W0 = 150, 500                      # source frames (downscaled to 128x416: sx = 0.832, sy = 128/150)
 FX, FY, CX, CY = 200.0, 190.0, 250.5, 75.2
@@ -388,9 +389,6 @@ def test_parallel_workers_give_the_same_output(raw_root, tmp_path):
 
 def test_train_command_reads_a_prepared_folder(raw_root, tmp_path):
     """`train --data PREPARED` trains on the prepared snippets (issue 7: one train command for all data)."""
-    from ganvo_lite.__main__ import main
-    from ganvo_lite.training import load_checkpoint
-
     root, _ = raw_root
     out = tmp_path / "prepared"
     prep.prepare_kitti_raw(root, out, "eigen", val_fraction=0.0, progress=False)
