@@ -269,3 +269,14 @@ def test_results_table_lists_every_metric_and_sizes_columns():
     row = lines[2 + 2].split()
     assert row == ["a_new_pose_metric_with_a_long_name_09", "12.500", "-", "-", "-"]
     assert lines[2].split()[1:] == ["0.200", "0.488", "-", "-"]
+
+
+def test_demo_shows_progress_while_the_dataset_renders(monkeypatch):
+    """The demo asks ensure_mini for its progress bar (silent only with --quiet)."""
+    import ganvo_lite.data.synthetic as synthetic
+    from ganvo_lite.commands import demo
+
+    calls = []
+    monkeypatch.setattr(synthetic, "ensure_mini", lambda **kw: calls.append(kw) or Path("/mini"))
+    assert demo._ensure_mini(quiet=False) == Path("/mini") and demo._ensure_mini(quiet=True) == Path("/mini")
+    assert [c.get("progress") for c in calls] == [True, False]

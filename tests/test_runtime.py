@@ -1,9 +1,10 @@
 """``ganvo_lite.runtime.tune_cpu_allocator``: the glibc malloc thresholds the command line fixes.
 
+Only ``bench`` applies it (issue 14: no process-wide setting where it was not measured to matter).
 The behaviour it exists for is checked directly, by counting minor page faults (not by timing): the
-benchmark's loop of ``inverse_warp`` calls (batch 4, 128x416) re-faults its multi-MB temporaries on
-every call under glibc's default thresholds (measured: ~1200 faults per call) and hardly at all once
-they are fixed (~20-60 per call).
+benchmark's loop of ``inverse_warp_fused`` calls (the warp training uses; batch 4, 128x416) re-faults
+its multi-MB temporaries on every call under glibc's default thresholds (measured: ~1200 faults per
+call) and hardly at all once they are fixed (~20-60 per call).
 """
 import os
 import platform
@@ -28,10 +29,10 @@ T = geometry.pose_vec_to_mat(0.02 * torch.randn(4, 6, generator=g))
 K = torch.tensor([[241.0, 0, 207.5], [0, 142.0, 63.5], [0, 0, 1]])
 with torch.no_grad():
     for _ in range(5):
-        geometry.inverse_warp(src, depth, T, K)
+        geometry.inverse_warp_fused(src, depth, T, K)
     f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(30):
-        geometry.inverse_warp(src, depth, T, K)
+        geometry.inverse_warp_fused(src, depth, T, K)
 print(tuned, (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / 30)
 """
 
@@ -55,3 +56,14 @@ def test_tuning_is_applied_on_glibc_and_can_be_disabled(monkeypatch):
         # 1 page = 4 KiB; one call's temporaries and outputs are ~1200 pages
         assert default_faults > 600, default_faults
         assert tuned_faults < default_faults / 5, (tuned_faults, default_faults)
+
+
+def test_only_bench_tunes_malloc(monkeypatch, tmp_path):
+    """Other commands leave glibc's malloc alone (for training it was measured not to matter)."""
+    import ganvo_lite.runtime as runtime
+    from ganvo_lite.__main__ import main
+
+    calls = []
+    monkeypatch.setattr(runtime, "tune_cpu_allocator", lambda: calls.append(1) or True)
+    assert main(["train", "--out", str(tmp_path), "--resume"]) == 1   # fails after parsing: no checkpoint
+    assert calls == []

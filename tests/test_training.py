@@ -32,6 +32,15 @@ def tiny_config(root, **train) -> Config:
     return cfg
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _flush_denormal():
+    """In-process training here runs GAN steps: flush subnormals as the CLI does (ganvo_lite.runtime;
+    ~10x faster CPU GAN steps). Trainer itself no longer sets it."""
+    from ganvo_lite.runtime import configure_torch
+
+    configure_torch(0, flush_denormal=True)
+
+
 def _states_equal(a: dict, b: dict) -> bool:
     return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
@@ -159,6 +168,75 @@ def test_resume_after_sigkill_is_exact(tmp_path, mini_root):
     # the log of the resumed run has each step once (the killed run's tail was dropped)
     rows = (run / "log.csv").read_text().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in rows] == list(range(1, steps + 1))
+
+
+# ---------------------------------------------------------------- Ctrl-C (CLI)
+def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, mini_root):
+    """Issue 13: SIGINT after the first log row (the periodic checkpoint interval is far away) stops after
+    a whole step, saves it, prints the exact --resume command and exits 130; that command finishes the run."""
+    import shlex
+
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
+    steps, run = 20, tmp_path / "run"
+    cmd = _train_cmd(mini_root, run, steps)
+    cmd[cmd.index("--ckpt-every") + 1] = "1000"      # no periodic checkpoint: only Ctrl-C writes one
+    proc = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = run / "log.csv"
+    deadline = time.time() + 120
+    while proc.poll() is None and time.time() < deadline:
+        if log.is_file() and len(log.read_text().splitlines()) >= 2:   # header + the first step's row
+            break
+        time.sleep(0.005)
+    assert proc.poll() is None, "training ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr[-2000:]
+    stopped_at = load_checkpoint(run / "checkpoint.pt")["step"]
+    assert 1 <= stopped_at < steps
+    assert f"interrupted at step {stopped_at}" in stdout
+    resume = [ln.split("resume with: ", 1)[1] for ln in stdout.splitlines() if ln.startswith("resume with: ")]
+    assert len(resume) == 1, stdout
+    argv = shlex.split(resume[0])
+    assert argv[1:3] == ["-m", "ganvo_lite"] and argv[-1] == "--resume" and argv[3:-1] == cmd[3:]
+    done = subprocess.run([sys.executable, *argv[1:]], env=env, cwd=REPO, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"resumed from {run / 'checkpoint.pt'} at step {stopped_at}" in done.stdout
+    assert load_checkpoint(run / "checkpoint.pt")["step"] == steps
+    rows = (run / "log.csv").read_text().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in rows] == list(range(1, steps + 1))
+
+
+def test_trainer_sets_no_global_torch_state(tmp_path):
+    """Issue 14: constructing a Trainer leaves torch's threads and flush-denormal mode alone;
+    runtime.configure_torch sets them (checked in a fresh process: both are process-wide)."""
+    script = f"""
+import torch
+from ganvo_lite.config import Config
+from ganvo_lite.runtime import configure_torch
+from ganvo_lite.training import Trainer
+
+def flushed():  # 1e-38 / 100 is a subnormal float32, 0 when subnormals are flushed
+    return (torch.tensor([1e-38]) / 100).item() == 0.0
+
+torch.set_num_threads(2)
+assert not flushed()
+cfg = Config.preset("mini")
+cfg.train.threads, cfg.train.val_every = 1, 0
+Trainer(cfg, {str(tmp_path)!r}, train_set=list(range(8)), val_sets={{}}, quiet=True)
+assert torch.get_num_threads() == 2 and not flushed(), "Trainer changed global torch state"
+configure_torch(cfg.train.threads)
+assert torch.get_num_threads() == 1
+assert flushed() or not torch.set_flush_denormal(True)   # (a CPU without flush-to-zero support: no-op)
+configure_torch(0, flush_denormal=False)
+assert torch.get_num_threads() == 1
+print("ok")
+"""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    out = subprocess.run([sys.executable, "-c", script], env=env, cwd=REPO, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
 
 
 # ---------------------------------------------------------------- NaN guard

@@ -16,7 +16,6 @@ import importlib
 import json
 import os
 import platform
-import sys
 from pathlib import Path
 
 from ..benchmarks import SECTIONS
@@ -90,7 +89,6 @@ def run(args: argparse.Namespace) -> int:
         "malloc_tuned": malloc_tuned,
         "machine": machine_info(),
         "load_average": {"start": load_start, "end": _load_average()},  # 1, 5, 15 min
-        "command": [Path(sys.executable).name, "-m", "ganvo_lite", *getattr(args, "argv", [])],
         "rows": rows,
     }
     text = json.dumps(report, indent=2)

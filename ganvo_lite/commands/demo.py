@@ -19,6 +19,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ..config import Config
 from .train import resume_command
 
 #: default training steps: the committed model (data/checkpoints/ganvo_mini.pt) and the learning test
@@ -37,11 +38,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("outputs/demo"), help="output folder (default outputs/demo)")
     p.add_argument("--steps", "--max-steps", dest="steps", type=int, default=DEMO_STEPS,
                    help=f"training steps (default {DEMO_STEPS}: the committed model's and the learning test's "
-                        "budget; about 3.5 min on 2 idle cores)")
+                        "budget)")
     p.add_argument("--minutes", type=float, default=None,
                    help="optional wall-time limit in minutes; a run it stops before "
                         f"{MIN_STEPS_TO_LEARN} steps is reported as not a result")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: the mini preset's 2)")
+    p.add_argument("--threads", type=int, default=None,
+                   help=f"torch CPU threads (default: the mini preset's {Config.preset('mini').train.threads})")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out (after Ctrl-C) instead of training from scratch")
     p.add_argument("--data", default=None, help="miniature dataset root (default: made under data/mini)")
@@ -111,15 +113,14 @@ def write_figures(models, val_sets, cfg, out: Path, device) -> list[Path]:
 
 
 def _ensure_mini(quiet: bool) -> Path:
-    """The miniature dataset, rendered first if needed (a progress bar while it renders)."""
+    """The miniature dataset, rendered first if needed, with a progress bar (frames rendered, ETA) on
+    stderr while it renders (about half a minute on 2 idle cores, several on a busy machine)."""
     from ..data.synthetic import ensure_mini
 
-    return ensure_mini()
+    return ensure_mini(progress=not quiet)
 
 
-def demo_config(args: argparse.Namespace):
-    from ..config import Config
-
+def demo_config(args: argparse.Namespace) -> Config:
     cfg = Config.preset("mini")
     cfg.train.seed = args.seed
     if args.data is not None:
