@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from .. import losses
 from ..config import Config, LossConfig
 from ..errors import NonFiniteLossError
-from ..geometry import inverse_warp, pose_vec_to_mat
+from ..geometry import inverse_warp_fused, pose_vec_to_mat
 
 __all__ = ["Optimisers", "make_optimisers", "learning_rates", "forward_snippet", "train_step", "split_snippet",
            "reconstructed_targets", "discriminator_inputs", "check_gan_config"]
@@ -122,7 +122,7 @@ def forward_snippet(models: dict, batch: dict, cfg: Config, amp: str = "none") -
     for s, depth in enumerate(depths):
         if depth.shape[-2:] != (H, W):  # monodepth2: upsample depth, reproject at full resolution
             depth = F.interpolate(depth, size=(H, W), mode="bilinear", align_corners=False)
-        pairs = [inverse_warp(src, depth, T[i], K) for i, src in enumerate(sources)]
+        pairs = [inverse_warp_fused(src, depth, T[i], K) for i, src in enumerate(sources)]  # the fast, tested-equal warp
         warped, valid = [p[0] for p in pairs], [p[1] for p in pairs]
         l_g = l_g + losses.view_reconstruction_loss(
             target, warped, valid, sources=sources, ssim_weight=lc.ssim_weight,
