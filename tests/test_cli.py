@@ -12,7 +12,7 @@ import pytest
 
 from ganvo_lite.__main__ import main
 from ganvo_lite.config import Config, ConfigError, LossConfig, parse_value
-from ganvo_lite.errors import CheckpointError
+from ganvo_lite.errors import CheckpointError, DataFormatError, DepthCollapseError, NonFiniteLossError
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO), "TQDM_DISABLE": "1", "OMP_NUM_THREADS": "1"}
@@ -144,6 +144,46 @@ def test_prepare_without_input_fails(capsys, tmp_path):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc != 0
     assert len(err) == 1 and str(tmp_path / "empty") in err[0], err
+
+
+@pytest.mark.parametrize("exc", [
+    DataFormatError("/data/calib.txt", "line 3 'P2:' has 11 numbers, expected 12"),
+    CheckpointError("/runs/a/checkpoint.pt", "trained with preset 'mini', requested 'kitti'"),
+    ConfigError("train.amp must be 'none', 'bf16' or 'fp16', got 'fp8'"),
+    NonFiniteLossError("non-finite loss at step 4 (L_g): nan; the last checkpoint is unchanged"),
+    DepthCollapseError("depth collapse at step 400: log-depth spread 0.100 < 0.3 for 4 log rows"),
+    FileNotFoundError(2, "No such file or directory", "/data/missing.png"),
+])
+def test_every_project_error_is_one_line(capsys, monkeypatch, tmp_path, exc):
+    from ganvo_lite.commands import train
+
+    def fail(args):
+        raise exc
+
+    monkeypatch.setattr(train, "run", fail)
+    line = _one_line_error(capsys, ["train", "--out", str(tmp_path)])
+    assert line == f"error: {' '.join(str(exc).split()) if not isinstance(exc, FileNotFoundError) else '/data/missing.png: No such file or directory'} (--debug for the traceback)"
+
+
+def test_an_unexpected_error_keeps_its_traceback(monkeypatch, tmp_path):
+    """A bug is not dressed up as a user error."""
+    from ganvo_lite.commands import train
+
+    def fail(args):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(train, "run", fail)
+    with pytest.raises(ZeroDivisionError):
+        main(["train", "--out", str(tmp_path)])
+
+
+def test_depth_collapse_on_the_command_line_is_one_line(capsys, tmp_path, mini_root):
+    tiny = ["data.height=32", "data.width=96", "train.batch_size=2", "train.val_every=0", "train.log_every=1",
+            "train.threads=1", "train.collapse_spread=100", "train.collapse_warmup=1", "train.collapse_patience=2"]
+    argv = ["train", "--data", str(mini_root), "--out", str(tmp_path / "run"), "--max-steps", "5", "--quiet"]
+    for item in tiny:
+        argv += ["--set", item]
+    _one_line_error(capsys, argv, "depth collapse at step 2", "learning rate")
 
 
 def test_debug_shows_the_traceback(tmp_path, monkeypatch):

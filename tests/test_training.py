@@ -376,12 +376,13 @@ def test_kitti_preset_trains_a_few_steps_and_evaluate_reads_it(tmp_path, mini_ro
 
     from ganvo_lite.__main__ import main
 
+    # one step: its log row has the losses before the update, evaluate below reads the weights after it
     run = tmp_path / "run"
-    assert main(["train", "--preset", "kitti", "--data", str(mini_root), "--out", str(run), "--max-steps", "2",
+    assert main(["train", "--preset", "kitti", "--data", str(mini_root), "--out", str(run), "--max-steps", "1",
                  "--val-every", "0", "--log-every", "1", "--quiet"]) == 0
     header, *rows = (run / "log.csv").read_text().splitlines()
     cols = header.split(",")
-    assert len(rows) == 2
+    assert len(rows) == 1
     for row in rows:
         values = dict(zip(cols, row.split(",")))
         assert math.isfinite(float(values["loss"])), row
