@@ -214,7 +214,7 @@ def predict_depth(depth_net, images, size: tuple[int, int] | None = None, batch_
 
 @torch.no_grad()
 def predict_pose_vectors(pose_net, frames, snippet_length: int = 3, size: tuple[int, int] | None = None,
-                         batch_size: int = 16) -> np.ndarray:
+                         batch_size: int = 16, stride: int = 1) -> np.ndarray:
     """The pose net on every ``snippet_length``-frame window of a sequence.
 
     Args:
@@ -222,8 +222,10 @@ def predict_pose_vectors(pose_net, frames, snippet_length: int = 3, size: tuple[
         frames: ``(M, 3, h, w)`` tensor or a sequence-like of ``(3, h, w)`` tensors (:class:`FrameSource`).
         snippet_length: L, odd >= 3 (3: the training window; 5: the paper's Table I set-up).
         size: resize frames to this ``(h, w)`` first (``None``: already at the network's size).
+        stride: run only the windows starting at ``0, stride, 2*stride, ...`` (1: every window).
     Returns:
-        ``(M-L+1, L-1, 6)`` float64 ``T_tgt_to_src`` vectors (window k = frames k..k+L-1, target k+L//2).
+        ``(ceil((M-L+1)/stride), L-1, 6)`` float64 ``T_tgt_to_src`` vectors (window k = frames k..k+L-1,
+        target k+L//2).
     """
     M, L = len(frames), int(snippet_length)
     if L < 3 or L % 2 == 0:
@@ -239,9 +241,10 @@ def predict_pose_vectors(pose_net, frames, snippet_length: int = 3, size: tuple[
             cache[i] = resize_frames([frames[i]], size)[0]
         return cache[i]
 
+    starts = list(range(0, M - L + 1, int(stride)))
     vecs = []
-    for k0 in range(0, M - L + 1, batch_size):
-        ks = range(k0, min(k0 + batch_size, M - L + 1))
+    for b0 in range(0, len(starts), batch_size):
+        ks = starts[b0:b0 + batch_size]
         snip = torch.stack([torch.stack([frame(k + j) for j in range(L)]) for k in ks])  # (b, L, 3, h, w)
         vecs.append(pose_net(snip.to(device)).double().cpu())
         for i in [i for i in cache if i <= ks[-1]]:  # the next batch starts after ks[-1]
@@ -250,17 +253,22 @@ def predict_pose_vectors(pose_net, frames, snippet_length: int = 3, size: tuple[
 
 
 def predict_snippets(pose_net, frames, snippet_length: int = 3, ate_length: int = ev.ATE_SNIPPET_LENGTH,
-                     size: tuple[int, int] | None = None, batch_size: int = 16) -> np.ndarray:
+                     size: tuple[int, int] | None = None, batch_size: int = 16, stride: int = 1) -> np.ndarray:
     """Predicted ``ate_length``-frame snippets (poses relative to each snippet's first frame).
 
     ``snippet_length == ate_length`` (e.g. 5): the net's own 5-frame output, the paper's Table I
     set-up. ``snippet_length < ate_length`` (3, the training window): the net runs on every 3-frame
     window and consecutive motions are chained into 5-frame snippets (:func:`evaluation.snippets_for_ate`).
 
+    ``stride`` (direct case only): only the snippets starting at ``0, stride, ...`` (pass the same
+    stride to :func:`evaluation.sequence_ate`).
+
     Returns:
-        ``(M-N+1, N, 4, 4)`` float64, N = ``ate_length``.
+        ``(M-N+1, N, 4, 4)`` float64 (``ceil((M-N+1)/stride)`` snippets with a stride), N = ``ate_length``.
     """
-    vecs = predict_pose_vectors(pose_net, frames, snippet_length, size, batch_size)
+    if stride != 1 and snippet_length != ate_length:
+        raise ValueError("stride needs snippet_length == ate_length (chained snippets need every window)")
+    vecs = predict_pose_vectors(pose_net, frames, snippet_length, size, batch_size, stride)
     return ev.snippets_for_ate(ev.snippet_poses_from_vectors(vecs), ate_length)
 
 

@@ -478,6 +478,20 @@ def test_yaw_errors_scaled_down_prediction():
     assert r["heading_err_deg"] == pytest.approx(abs(g.sum()) * 2 / 3, abs=1e-9)
     assert r["heading_err_pct"] == pytest.approx(100 * 2 / 3, rel=1e-9)
     assert r["yaw_std_gt_deg"] == pytest.approx(g.std(), rel=1e-9)
+    cum = np.cumsum(g)
+    assert r["turn_gt_deg"] == pytest.approx(np.abs(g).sum(), rel=1e-9)
+    assert r["heading_drift_deg"] == pytest.approx(np.abs(cum / 3 - cum).max(), rel=1e-9)
+
+
+def test_yaw_errors_there_and_back():
+    """Turn 90 deg left then 90 right: net heading 0 (% undefined), turning 180, and a prediction that
+    misses the first turn entirely drifts by 90 deg on the way (50 % of the turning)."""
+    g = [-3.0] * 30 + [3.0] * 30
+    p = [0.0] * 30 + [3.0] * 30
+    r = ev.yaw_errors(drive(g), drive(p))
+    assert abs(r["heading_gt_deg"]) < 1e-9 and math.isnan(r["heading_err_pct"])
+    assert r["turn_gt_deg"] == pytest.approx(180.0)
+    assert r["heading_drift_deg"] == pytest.approx(90.0) and r["heading_drift_pct"] == pytest.approx(50.0)
 
 
 def test_yaw_errors_opposite_and_constant_predictions():

@@ -87,6 +87,10 @@ def test_one_inference_path(frames_dir, models, mini_root):
     direct = inference.predict_snippets(net["pose"], files, 5, 5)
     assert chained.shape == direct.shape == (NUM - 4, 5, 4, 4)
     np.testing.assert_allclose(chained, ev.snippets_from_trajectory(traj, 5), atol=1e-9)
+    # validation's cheaper estimate: every 2nd direct snippet, scored against the matching gt snippets
+    np.testing.assert_allclose(inference.predict_snippets(net["pose"], files, 5, 5, stride=2), direct[::2], atol=1e-9)
+    gt = ev.constant_velocity_baseline(NUM)
+    assert ev.sequence_ate(gt, direct[::2], stride=2)["per_snippet"] == ev.sequence_ate(gt, direct)["per_snippet"][::2]
     # depth at the network's size or back at the input size
     d_net = inference.predict_depth(net["depth"], [files[0]], out_size="net")[0]
     big = torch.nn.functional.interpolate(files[0][None], scale_factor=2.0, mode="bilinear")[0]

@@ -35,7 +35,8 @@ __all__ = ["TRAJECTORY_FORMATS", "POSE_MEASURES", "read_trajectory", "evaluate_t
 TRAJECTORY_FORMATS = ("kitti", "tum")
 #: the flat per-sequence measures of :func:`sequence_pose_measures` (``validate`` names them ``<measure>_<seq>``)
 POSE_MEASURES = ("ate", "ate_direct", "yaw_corr", "yaw_ratio", "heading_gt_deg", "heading_pred_deg",
-                 "heading_err_deg", "heading_err_pct", "t_err", "r_err", "path_m", "rpe_trans", "rpe_rot")
+                 "heading_err_deg", "heading_err_pct", "turn_gt_deg", "heading_drift_deg", "heading_drift_pct",
+                 "t_err", "r_err", "path_m", "rpe_trans", "rpe_rot")
 TUM_MAX_DT = 0.01  #: seconds; a TUM prediction is matched to the ground-truth pose nearest in time within this
 
 
@@ -163,7 +164,7 @@ def format_trajectory_result(r: dict, title: str | None = None) -> str:
 
 
 def sequence_pose_measures(gt_poses, net_snippets, direct_snippets=None,
-                           snippet_length: int = ATE_SNIPPET_LENGTH) -> dict:
+                           snippet_length: int = ATE_SNIPPET_LENGTH, direct_stride: int = 1) -> dict:
     """Every pose measure of one sequence from the pose net's output (used by ``validate`` and ``evaluate``).
 
     Args:
@@ -171,7 +172,8 @@ def sequence_pose_measures(gt_poses, net_snippets, direct_snippets=None,
         net_snippets: ``(M-L+1, L, 4, 4)`` the net's snippets on its training windows
             (:func:`~ganvo_lite.evaluation.trajectory.snippet_poses_from_vectors`, L = 3 for GANVO).
         direct_snippets: ``(M-N+1, N, 4, 4)`` the net run on N-frame snippets directly (the paper's
-            Table I set-up), or ``None`` when L = N (then the same as ``ate``).
+            Table I set-up), or ``None`` when L = N (then the same as ``ate``); with ``direct_stride`` k
+            only every k-th of them (an estimate, see :func:`~ganvo_lite.evaluation.pose.sequence_ate`).
         snippet_length: N, the ATE snippet length (5).
     Returns:
         dict with the floats of :data:`POSE_MEASURES` -- ``ate`` (training windows, chained when L < N),
@@ -184,7 +186,7 @@ def sequence_pose_measures(gt_poses, net_snippets, direct_snippets=None,
     """
     G = as_poses(gt_poses, "gt_poses")
     ate = sequence_ate(G, snippets_for_ate(net_snippets, snippet_length))
-    direct = ate if direct_snippets is None else sequence_ate(G, direct_snippets)
+    direct = ate if direct_snippets is None else sequence_ate(G, direct_snippets, stride=direct_stride)
     traj = trajectory_from_snippets(net_snippets)
     yaw = yaw_errors(G, traj)
     length = float(path_length(G)[-1])
@@ -193,7 +195,8 @@ def sequence_pose_measures(gt_poses, net_snippets, direct_snippets=None,
     nan = float("nan")
     out = {"ate": ate["mean"], "ate_direct": direct["mean"],
            **{k: yaw[k] for k in ("yaw_corr", "yaw_ratio", "heading_gt_deg", "heading_pred_deg",
-                                  "heading_err_deg", "heading_err_pct")},
+                                  "heading_err_deg", "heading_err_pct", "turn_gt_deg", "heading_drift_deg",
+                                  "heading_drift_pct")},
            "t_err": odo["t_err"] if odo else nan, "r_err": odo["r_err"] if odo else nan, "path_m": length,
            "rpe_trans": rpe["trans_rmse"], "rpe_rot": rpe["rot_rmse"]}
     out["details"] = {"ate": ate, "ate_direct": direct, "yaw": yaw, "odometry": odo, "rpe": rpe, "trajectory": traj}

@@ -57,7 +57,7 @@ def snippet_ate(gt_xyz, pred_xyz) -> float:
     return float(np.sqrt(np.sum((scale * pred - gt) ** 2)) / len(gt))
 
 
-def sequence_ate(gt_poses, pred_snippets, snippet_length: int | None = None) -> dict:
+def sequence_ate(gt_poses, pred_snippets, snippet_length: int | None = None, stride: int = 1) -> dict:
     """ATE mean +- std over all snippets of one sequence (Table I).
 
     Args:
@@ -65,6 +65,8 @@ def sequence_ate(gt_poses, pred_snippets, snippet_length: int | None = None) -> 
         pred_snippets: ``(M-N+1, N, 3)`` predicted positions of snippet k (frames k..k+N-1, relative
             to frame k), e.g. from :func:`snippet_positions_from_vectors`; or ``(M-N+1, N, 4, 4)`` poses.
         snippet_length: N; default: read from ``pred_snippets``.
+        stride: ``pred_snippets`` holds only the snippets starting at frames ``0, stride, 2*stride, ...``
+            (a cheaper estimate of the mean, for validation during training; the benchmark uses 1).
     Returns:
         dict ``mean``, ``std`` (population std, as published), ``num_snippets``, ``per_snippet`` (list).
     """
@@ -74,7 +76,7 @@ def sequence_ate(gt_poses, pred_snippets, snippet_length: int | None = None) -> 
     if pred.ndim != 3 or pred.shape[2] != 3:
         raise ValueError(f"pred_snippets must be (S, N, 3) positions or (S, N, 4, 4) poses, got {pred.shape}")
     N = pred.shape[1] if snippet_length is None else int(snippet_length)
-    gt = gt_snippet_positions(gt_poses, N)
+    gt = gt_snippet_positions(gt_poses, N)[::int(stride)]
     if pred.shape[:2] != gt.shape[:2]:
         raise ValueError(f"pred_snippets has shape {pred.shape} but the ground truth gives {gt.shape[0]} "
                          f"snippets of {N} frames ({gt.shape[0] + N - 1} poses)")
@@ -234,6 +236,10 @@ def yaw_errors(gt_poses, pred_poses) -> dict:
       (so a full loop is 360, not 0).
     - ``heading_err_deg = |heading_pred - heading_gt|`` and ``heading_err_pct`` = that in % of
       ``|heading_gt|`` (NaN when the ground truth turns by less than 1e-9 deg in total).
+    - ``turn_gt_deg``: the ground truth's total turning ``sum |yaw|`` -- an S-bend or a there-and-back
+      turns a lot with a net heading change near 0, where ``heading_err_pct`` is not informative;
+      ``heading_drift_deg``: the worst heading error along the way, ``max_k |sum_{i<k} (pred_i - gt_i)|``,
+      and ``heading_drift_pct`` that in % of ``turn_gt_deg``.
     - ``yaw_std_gt_deg`` / ``yaw_std_pred_deg``: the two spreads; ``num_frames`` = M.
 
     Args:
@@ -249,8 +255,12 @@ def yaw_errors(gt_poses, pred_poses) -> dict:
     corr = yaw_correlation(g, p)
     hg, hp = float(np.degrees(g.sum())), float(np.degrees(p.sum()))
     err = abs(hp - hg)
+    turn = float(np.degrees(np.abs(g).sum()))
+    drift = float(np.degrees(np.abs(np.cumsum(p) - np.cumsum(g)).max()))
     return {"yaw_corr": corr, "yaw_ratio": sp / sg if sg > YAW_STD_MIN else float("nan"),
             "heading_gt_deg": hg, "heading_pred_deg": hp, "heading_err_deg": err,
             "heading_err_pct": 100.0 * err / abs(hg) if abs(hg) > 1e-9 else float("nan"),
+            "turn_gt_deg": turn, "heading_drift_deg": drift,
+            "heading_drift_pct": 100.0 * drift / turn if turn > 1e-9 else float("nan"),
             "yaw_std_gt_deg": float(np.degrees(sg)), "yaw_std_pred_deg": float(np.degrees(sp)),
             "num_frames": int(len(G))}

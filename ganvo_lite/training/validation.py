@@ -17,7 +17,12 @@ from .. import evaluation as ev
 from .. import inference
 from ..config import Config
 
-__all__ = ["predict_depths", "predict_snippet_poses", "depth_metrics", "pose_metrics", "validate",
+#: validation runs the pose net on every 4th 5-frame snippet for ``ate_direct`` (an estimate of the mean over
+#: all snippets, which ``evaluate`` computes): all of them cost twice the rest of the pose validation
+#: (measured: 7.6 s vs 3.7 s per 820-frame sequence, 1 thread)
+DIRECT_STRIDE = 4
+
+__all__ = ["DIRECT_STRIDE", "predict_depths", "predict_snippet_poses", "depth_metrics", "pose_metrics", "validate",
            "baselines"]
 
 
@@ -53,31 +58,35 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
 
     Per sequence: ``ate_<name>`` (5-frame ATE from the training-length windows, chained when
     shorter: the number training has always logged), ``ate_direct_<name>`` (the net run on
-    5-frame snippets directly, the paper's Table I set-up), the yaw measures of
+    5-frame snippets directly, the paper's Table I set-up; estimated on every :data:`DIRECT_STRIDE`-th
+    snippet), the yaw measures of
     :func:`ganvo_lite.evaluation.yaw_errors` on the chained full trajectory (``yaw_corr_<name>``,
     ``yaw_ratio_<name>``, ``heading_gt_deg_<name>``, ``heading_pred_deg_<name>``,
-    ``heading_err_deg_<name>``, ``heading_err_pct_<name>``), the scale-aligned KITTI devkit errors
+    ``heading_err_deg_<name>``, ``heading_err_pct_<name>``, ``turn_gt_deg_<name>``, ``heading_drift_deg_<name>``,
+    ``heading_drift_pct_<name>``), the scale-aligned KITTI devkit errors
     ``t_err_<name>`` (%) / ``r_err_<name>`` (deg/100 m) -- NaN when the path (``path_m_<name>``,
     metres) is shorter than the devkit's shortest segment (100 m): no segment exists, so no
     number -- and the 1-frame RPE ``rpe_trans_<name>`` (m) / ``rpe_rot_<name>`` (deg)
     (:func:`ganvo_lite.evaluation.sequence_pose_measures`, the function ``evaluate`` uses too).
     Pooled: ``ate`` / ``ate_direct`` (mean over all snippets), ``yaw_corr`` / ``yaw_ratio`` (over
-    all frames of all sequences), ``heading_err_pct_max`` (the worst sequence).
+    all frames of all sequences), ``heading_err_pct_max`` / ``heading_drift_pct_max`` (the worst sequence).
     The keys are the same at every call (NaN where undefined), so ``val.csv`` keeps its columns.
-    Cost: one extra pose-net pass over the 5-frame windows (for ``ate_direct``); the rest is numpy.
+    Cost: a pose-net pass over every 3-frame window and over every :data:`DIRECT_STRIDE`-th 5-frame
+    snippet; the rest is numpy (about 0.5 s per 820-frame sequence).
     """
-    out, pooled, pooled_direct, yaw_g, yaw_p, heading_pct = {}, [], [], [], [], []
+    out, pooled, pooled_direct, yaw_g, yaw_p, heading_pct, drift_pct = {}, [], [], [], [], [], []
     for seq in sequences:
         name, gt, images = seq["name"], seq["poses"], seq["images"]
         net = ev.snippet_poses_from_vectors(inference.predict_pose_vectors(pose_net, images, train_length))
         direct = (None if train_length == snippet_length else
-                  inference.predict_snippets(pose_net, images, snippet_length, snippet_length))
-        m = ev.sequence_pose_measures(gt, net, direct, snippet_length)
+                  inference.predict_snippets(pose_net, images, snippet_length, snippet_length, stride=DIRECT_STRIDE))
+        m = ev.sequence_pose_measures(gt, net, direct, snippet_length, direct_stride=DIRECT_STRIDE)
         out.update({f"{k}_{name}": m[k] for k in ev.POSE_MEASURES})
         d = m["details"]
         pooled.extend(d["ate"]["per_snippet"])
         pooled_direct.extend(d["ate_direct"]["per_snippet"])
         heading_pct.append(m["heading_err_pct"])
+        drift_pct.append(m["heading_drift_pct"])
         yaw_g.append(ev.frame_yaws(gt))
         yaw_p.append(ev.frame_yaws(d["trajectory"]))
     out["ate"] = float(np.mean(pooled))
@@ -86,6 +95,7 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
     out["yaw_corr"] = ev.yaw_correlation(g, p)
     out["yaw_ratio"] = float(p.std() / g.std()) if g.std() > ev.YAW_STD_MIN else float("nan")
     out["heading_err_pct_max"] = float(np.max(heading_pct))  # NaN if any sequence's is undefined
+    out["heading_drift_pct_max"] = float(np.max(drift_pct))
     return out
 
 
