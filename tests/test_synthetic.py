@@ -4,6 +4,7 @@ Checks against independent computations: closed-form road depth, line-plane inte
 with ``np.linalg.solve``, the readers of :mod:`ganvo_lite.data.kitti` / :mod:`.odometry` on the written
 files, and byte-for-byte determinism.
 """
+import hashlib
 import json
 import math
 import threading
@@ -219,6 +220,203 @@ def test_make_mini_command_keeps_a_current_dataset(tmp_path, capsys):
         main(["make-mini", "--seed", "not-a-number"])
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_progress_callback_counts_every_frame(tmp_path, workers):
+    calls = []
+    syn.ensure_mini(tmp_path / "mini", workers=workers, drives=(TINY, TINY_TEST),
+                    progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(i, 10) for i in range(1, 11)]
+    calls.clear()
+    syn.ensure_mini(tmp_path / "mini", workers=workers, drives=(TINY, TINY_TEST), progress=calls.append)
+    assert calls == []  # already there: nothing rendered, nothing reported
+
+
+def test_progress_bar_goes_to_stderr(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("TQDM_DISABLE", raising=False)
+    syn.ensure_mini(tmp_path / "mini", workers=1, drives=(TINY,), progress=True)
+    captured = capsys.readouterr()
+    assert "rendering the miniature dataset" in captured.err and "4/4" in captured.err
+    assert captured.out == ""
+
+
+# ------------------------------------------------------------------------------------------------
+# the harder variant (issue 12.4): each switch, on tiny drives
+# ------------------------------------------------------------------------------------------------
+HARD_DRIVE = syn.DriveSpec("2011_09_30", 93, "test", 12, "09")
+
+
+def _frames(root, spec):
+    d = kitti.RawDrive(Path(root) / "raw", spec.date, spec.drive)
+    return np.stack([read_png(d.image_path(i)).astype(np.float64) for i in range(len(d))]) / 255.0
+
+
+@pytest.fixture(scope="module")
+def variants(tmp_path_factory):
+    """The 12-frame drive rendered clean, with each single effect, and hard (all on)."""
+    base = tmp_path_factory.mktemp("variants")
+    out = {}
+    for name in ("clean", "exposure", "vignetting", "noise", "moving_cars", "specular", "hard"):
+        fx = name if name in syn.VARIANTS else {name: True}
+        root = base / name
+        syn.render_mini(root, seed=5, workers=1, drives=(HARD_DRIVE,), variant=fx)
+        out[name] = root
+    return out
+
+
+def test_variants_share_layouts_and_trajectories(variants):
+    clean = syn.read_manifest(variants["clean"])
+    for name, root in variants.items():
+        m = syn.read_manifest(root)
+        assert m["variant"] == (name if name in ("clean", "hard") else "custom")
+        assert m["effects"] == {k: name == "hard" or k == name for k in m["effects"]}
+        np.testing.assert_array_equal(odometry.read_poses(root / "odometry" / "poses" / "09.txt"),
+                                      odometry.read_poses(variants["clean"] / "odometry" / "poses" / "09.txt"))
+        assert m["drives"][0]["boxes"] == clean["drives"][0]["boxes"]
+    # without moving cars the depth ground truth is the clean one, byte for byte
+    for name in ("exposure", "vignetting", "noise", "specular"):
+        for i in syn.depth_frames(HARD_DRIVE):
+            rel = Path("raw") / HARD_DRIVE.name / "proj_depth" / "groundtruth" / "image_02" / f"{i:010d}.png"
+            assert (variants[name] / rel).read_bytes() == (variants["clean"] / rel).read_bytes()
+
+
+def test_exposure_changes_the_gain_per_frame(variants):
+    clean, lit = _frames(variants["clean"], HARD_DRIVE), _frames(variants["exposure"], HARD_DRIVE)
+    ok = (clean > 0.05) & (clean < 0.6)  # away from black and from saturation
+    ratio = np.array([np.median(lit[i][ok[i]] / clean[i][ok[i]]) for i in range(len(clean))])
+    gains = syn.exposure_gains(syn._effects_rng(5, HARD_DRIVE, 2), HARD_DRIVE.n_frames)
+    np.testing.assert_allclose(ratio, gains, rtol=0.03)  # the image is the clean one times the frame's gain
+    long = syn.exposure_gains(np.random.default_rng(0), 400)
+    assert long.min() >= 0.7 and long.max() <= 1.4 and np.std(np.log(long)) > 0.05
+    assert np.abs(np.diff(np.log(long))).max() > 0.05  # some abrupt steps, not only drift
+
+
+def test_vignetting_darkens_the_corners(variants):
+    clean, vig = _frames(variants["clean"], HARD_DRIVE), _frames(variants["vignetting"], HARD_DRIVE)
+    corner = (slice(0, 12), slice(0, 30))
+    centre = (slice(58, 70), slice(193, 223))
+    r_corner = vig[:, corner[0], corner[1]].mean() / clean[:, corner[0], corner[1]].mean()
+    r_centre = vig[:, centre[0], centre[1]].mean() / clean[:, centre[0], centre[1]].mean()
+    assert r_centre > 0.98 and r_corner < 0.75, (r_centre, r_corner)
+    falloff = syn.vignetting(syn.intrinsics(HARD_DRIVE.date), H, W)
+    assert falloff.max() <= 1.0 and falloff.min() == pytest.approx(1 - 0.38, abs=1e-3)
+
+
+def test_sensor_noise_has_the_expected_spread(variants):
+    clean, noisy = _frames(variants["clean"], HARD_DRIVE), _frames(variants["noise"], HARD_DRIVE)
+    mid = (clean > 0.3) & (clean < 0.7)
+    diff = (noisy - clean)[mid]
+    expected = np.sqrt((1.5 / 255) ** 2 + 2.1e-4 * clean[mid])  # read + shot noise at each pixel's value
+    assert abs(diff.mean()) < 0.5 / 255
+    assert diff.std() == pytest.approx(np.sqrt(np.mean(expected ** 2 + (1 / 255) ** 2 / 12)), rel=0.1)
+    # new noise every frame: the difference images of two frames are uncorrelated
+    d0, d1 = (noisy[0] - clean[0]).ravel(), (noisy[1] - clean[1]).ravel()
+    assert abs(np.corrcoef(d0, d1)[0, 1]) < 0.05
+
+
+def test_moving_cars_move_and_are_in_the_depth(variants):
+    plan, scene = syn.drive_scene(HARD_DRIVE, seed=5)
+    movers = ss.make_movers(syn._effects_rng(5, HARD_DRIVE, 1), plan, scene.road)
+    assert len(movers) >= 1
+    # over a longer drive, several cars, both kinds
+    long = ss.plan_drive(np.random.default_rng(1), 400, "test")
+    many = ss.make_movers(np.random.default_rng(2), long)
+    assert len(many) == 10 and {m.oncoming for m in many} == {True, False}
+    ahead = next(m for m in many if not m.oncoming)
+    gap = ahead.s - long.frame_s
+    assert np.nanmin(gap) >= 8.0 - 1e-9 and np.nanmax(gap) <= 35.0 + 1e-9  # never runs into the camera
+    # the rendered frames differ from the clean ones only where the depth changed (a car is there)
+    K_ = syn.intrinsics(HARD_DRIVE.date)
+    seen = 0
+    for i in range(HARD_DRIVE.n_frames):
+        boxes = [b for m in movers for b in m.boxes(plan.path, i)]
+        a = ss.render_view(scene, K_, plan.T_w_cam[i], H, W)
+        b = ss.render_view(scene, K_, plan.T_w_cam[i], H, W, movers=boxes)
+        changed = np.any(a["rgb"] != b["rgb"], axis=-1)
+        assert not np.any(changed & ~b["moving"])
+        assert np.all(b["depth"][b["moving"]] < a["depth"][b["moving"]])  # in front of the static scene
+        seen += int(b["moving"].sum())
+    assert seen > 0
+
+
+def _look_at(cam_xy, target_xy, height=1.65):
+    """Level camera at ``cam_xy`` looking at ``target_xy`` (world z up)."""
+    d = np.asarray(target_xy, float) - np.asarray(cam_xy, float)
+    return level_camera(x=cam_xy[0], y=cam_xy[1], height=height, yaw=math.atan2(d[1], d[0]))
+
+
+def _pixel_of(T, p_world):
+    p = T[:3, :3].T @ (np.asarray(p_world, float) - T[:3, 3])
+    u = K @ (p / p[2])
+    return int(round(u[1])), int(round(u[0]))
+
+
+def test_specular_patches_are_view_dependent_and_only_there():
+    panel = ss.Box(center=(14.0, 0.0), z0=0.0, yaw=0.0, size=(2.0, 6.0, 4.0), material=ss.Materials.PANEL)
+    brick = ss.Box(center=(14.0, 6.0), z0=0.0, yaw=0.0, size=(2.0, 5.0, 4.0), material=ss.Materials.BRICK)
+    scene = ss.Scene(textures=bank(), boxes=[panel, brick], sun=(-0.6, 0.2, 0.77))
+    point = (13.0, 0.0, 1.65)  # the middle of the panel's front (-x) face
+    added, plain = [], []
+    for T in (_look_at((0.0, 0.0), point[:2]), _look_at((8.0, -10.0), point[:2])):  # frontal, then oblique
+        a = ss.render_view(scene, K, T, H, W)
+        b = ss.render_view(scene, K, T, H, W, specular=True)
+        np.testing.assert_array_equal(a["depth"], b["depth"])
+        mat = np.where(a["face"] >= 0, scene.face_mat[np.maximum(a["face"], 0)], -1)
+        diff = np.abs(b["rgb"].astype(int) - a["rgb"].astype(int)).max(-1)
+        assert np.all(diff[mat == ss.Materials.BRICK] == 0)  # Lambertian materials untouched
+        assert np.all(diff[a["face"] == -2] == 0)  # the sky too
+        assert diff[mat == ss.Materials.PANEL].mean() > 1
+        # wet road patches: only part of the road changes
+        changed = diff[a["face"] == -1] > 0
+        assert 0.02 < changed.mean() < 0.6, changed.mean()
+        r, c = _pixel_of(T, point)
+        assert mat[r, c] == ss.Materials.PANEL
+        win = (slice(r - 1, r + 2), slice(c - 1, c + 2))
+        added.append((b["rgb_linear"][win] - a["rgb_linear"][win]).mean())
+        plain.append(a["rgb_linear"][win].mean())
+    # the same surface point: nearly the same Lambertian colour from both places, but not the same added light
+    assert abs(plain[0] - plain[1]) < 0.04, plain
+    assert abs(added[0] - added[1]) > 0.03, added
+
+
+def test_hard_variant_is_deterministic_and_worker_independent(tmp_path, variants):
+    syn.render_mini(tmp_path / "two", seed=5, workers=2, drives=(HARD_DRIVE, TINY), variant="hard")
+    syn.render_mini(tmp_path / "one", seed=5, workers=1, drives=(HARD_DRIVE, TINY), variant="hard")
+    rel = Path("raw") / HARD_DRIVE.name / "image_02" / "data"
+    for i in (0, 5, 11):
+        f = rel / f"{i:010d}.png"
+        assert (tmp_path / "two" / f).read_bytes() == (tmp_path / "one" / f).read_bytes() == \
+            (variants["hard"] / f).read_bytes()
+        assert (tmp_path / "one" / f).read_bytes() != (variants["clean"] / f).read_bytes()
+
+
+def test_ensure_mini_keeps_variants_apart(tmp_path, monkeypatch):
+    monkeypatch.setenv("GANVO_MINI_ROOT", str(tmp_path / "mini"))
+    assert syn.variant_root("clean") == tmp_path / "mini"
+    assert syn.variant_root("hard") == tmp_path / "mini_hard"
+    hard = syn.ensure_mini(workers=1, drives=(TINY,), variant="hard")
+    assert hard == tmp_path / "mini_hard" and syn.read_manifest(hard)["variant"] == "hard"
+    # the same folder asked for with other switches is re-rendered with them
+    root = syn.ensure_mini(hard, workers=1, drives=(TINY,), variant={"noise": True})
+    assert syn.read_manifest(root)["effects"]["noise"] and not syn.read_manifest(root)["effects"]["specular"]
+    with pytest.raises(ValueError, match="unknown"):
+        syn.ensure_mini(hard, variant="harder")
+    with pytest.raises(ValueError, match="unknown effect"):
+        syn.Effects.of({"glare": True})
+
+
+def test_make_mini_variant_options(tmp_path, capsys):
+    from ganvo_lite.__main__ import main
+
+    # (the tiny drive list is not reachable from the command line: check parsing and the manifest line)
+    root = syn.ensure_mini(tmp_path / "m", workers=1, drives=(TINY,), variant={"noise": True, "vignetting": True})
+    assert main(["make-mini", "--root", str(root), "--effects", "vignetting,noise"]) == 0
+    assert "variant custom (vignetting, noise)" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["make-mini", "--effects", "glare"])
+    with pytest.raises(SystemExit):
+        main(["make-mini", "--variant", "harder"])
+
+
 # ------------------------------------------------------------------------------------------------
 # the miniature dataset, through the readers
 # ------------------------------------------------------------------------------------------------
@@ -280,12 +478,13 @@ def test_images_depth_and_calibration(mini_root):
 
 
 def test_velodyne_projects_onto_the_depth_map(mini_root):
+    frame = syn.depth_frames(syn.DRIVES[-1])[3]  # a depth test frame of a test drive (those have scans)
     drive = _drive(syn.DRIVES[-1], mini_root)
-    points = kitti.read_velodyne(drive.velodyne_path(20))
+    points = kitti.read_velodyne(drive.velodyne_path(frame))
     assert points.dtype == np.float32 and points.shape[1] == 4 and len(points) > 1000
     assert np.all(points[:, 0] > 0)  # all in front (velodyne x forward)
     sparse = kitti.velodyne_to_depth(points, drive.calib_dir, drive.image_size)
-    dense = kitti.read_depth_png(drive.depth_path(20))
+    dense = kitti.read_depth_png(drive.depth_path(frame))
     r, c = np.nonzero((sparse > 0) & (sparse <= syn.MAX_DEPTH - 1))
     # the Eigen projection puts a point that falls on pixel centre (r, c) at (r - 1, c - 1)
     ok = (r + 1 < H) & (c + 1 < W)
@@ -322,14 +521,96 @@ def test_odometry_sequences(mini_root, seq):
     np.testing.assert_allclose(s.poses()[0], np.eye(4), atol=1e-12)
 
 
+def _heading(poses):
+    """Heading ``(N,)`` (radians, unwrapped) of the optical axis in the first camera's frame (x right,
+    y down, z forward): positive = turning right."""
+    forward = poses[:, :3, 2]
+    return np.unwrap(np.arctan2(forward[:, 0], forward[:, 2]))
+
+
 @pytest.mark.parametrize("seq", ["09", "10"])
-def test_held_out_sequences_turn_and_change_speed(mini_root, seq):
+def test_held_out_sequences_are_long_routes(mini_root, seq):
+    """Long enough for the KITTI devkit's 100..800 m segments, turns both ways with an S-bend, speed
+    changes with a slow stretch: a constant-speed straight prior is far off."""
+    spec = next(d for d in syn.DRIVES if d.odometry == seq)
     poses = odometry.OdometrySequence(mini_root / "odometry", seq).poses(camera=2)
-    forward = poses[:, :3, 2]  # optical axis in the first camera's frame (x right, y down, z forward)
-    yaw = np.unwrap(np.arctan2(forward[:, 0], forward[:, 2]))
-    assert np.rad2deg(np.abs(yaw - yaw[0]).max()) > 45
+    n = len(poses)
+    assert n == spec.n_frames and 700 <= n <= 900
     steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
-    assert steps.max() > 1.2 and steps.min() < 0.6  # metres per frame (10 Hz)
+    dist = np.r_[0.0, np.cumsum(steps)]
+    assert dist[-1] >= 850.0, dist[-1]
+    # the devkit's segments start every 10th frame and need a frame at least L metres further on
+    starts_800 = [f for f in range(0, n, 10) if np.any(dist > dist[f] + 800.0)]
+    assert len(starts_800) >= 3
+    # turns both ways: the largest heading gain and loss between any two frames
+    yaw = np.rad2deg(_heading(poses))
+    assert np.max(yaw - np.minimum.accumulate(yaw)) > 60 and np.min(yaw - np.maximum.accumulate(yaw)) < -60
+    # an S-bend: within 150 frames a turn of >= 20 deg one way, then >= 20 deg back
+    def s_bend(a):
+        for i in range(0, n - 150, 5):
+            w = a[i:i + 150]
+            j = int(np.argmax(w - np.minimum.accumulate(w)))  # the end of the largest gain in the window
+            if w[j] - w[:j + 1].min() >= 20 and w[j] - w[j:].min() >= 20:
+                return True
+        return False
+    assert s_bend(yaw) or s_bend(-yaw)
+    # speeds inside KITTI's range (up to ~2.5 m/frame on highways), with a slow stretch of >= 15 frames
+    assert steps.min() < 0.6 and 1.4 < steps.max() <= 2.5
+    slow = np.convolve((steps < 0.75).astype(int), np.ones(15, int), mode="valid")
+    assert slow.max() == 15
+    # the straight constant-speed prior (the first heading, the mean step) ends hundreds of metres away
+    prior = poses[0, :3, 2][None, :] * (np.arange(n) * steps.mean())[:, None]
+    err = np.linalg.norm(prior - poses[:, :3, 3], axis=1)
+    assert err[-1] > 200 and err.mean() > 100, (err[-1], err.mean())
+
+
+def test_depth_test_split_is_a_subsample_with_ground_truth(mini_root):
+    """~200 test frames with ground truth (every DEPTH_TEST_STRIDE-th), the other test frames without."""
+    entries = [ln.split() for ln in (mini_root / "splits" / "eigen_test_files.txt").read_text().splitlines()]
+    assert 150 <= len(entries) <= 250
+    assert syn.read_manifest(mini_root)["depth_test_frames"] == len(entries)
+    for spec in (d for d in syn.DRIVES if d.split == "test"):
+        drive = _drive(spec, mini_root)
+        listed = sorted(int(f) for name, f, _ in entries if name == spec.name)
+        assert listed == syn.depth_frames(spec)
+        assert np.all(np.diff(listed) == syn.DEPTH_TEST_STRIDE) and listed[0] >= 1 and listed[-1] <= spec.n_frames - 2
+        for i in listed[::10]:
+            assert drive.depth_path(i).is_file() and drive.velodyne_path(i).is_file()
+        assert not drive.has_depth(listed[0] + 1)  # not a depth frame: neither file
+    train = _drive(syn.DRIVES[0], mini_root)
+    assert all(train.depth_path(i).is_file() for i in range(0, len(train), 9))
+
+
+def test_test_drive_frames_re_render_identically(mini_root):
+    """Determinism across processes: frames of sequence 09 rendered here hash like the written files."""
+    spec = next(d for d in syn.DRIVES if d.odometry == "09")
+    plan, scene = syn.drive_scene(spec)
+    drive = _drive(spec, mini_root)
+    for i in (0, spec.n_frames // 2, spec.n_frames - 1):
+        out = ss.render_view(scene, syn.intrinsics(spec.date), plan.T_w_cam[i], H, W)
+        assert hashlib.sha256(out["rgb"].tobytes()).hexdigest() == \
+            hashlib.sha256(read_png(drive.image_path(i)).tobytes()).hexdigest(), i
+
+
+def test_coarse_cull_changes_nothing_and_bounds_the_work(monkeypatch):
+    """The grouped frustum cull gives the same image as testing every face, and on a ~1 km drive a
+    view tests well under half of the faces (the cost per frame does not grow with the drive)."""
+    spec = next(d for d in syn.DRIVES if d.odometry == "10")
+    plan, scene = syn.drive_scene(spec)
+    K_ = syn.intrinsics(spec.date)
+    picks = np.linspace(0, spec.n_frames - 1, 9).astype(int)
+    tested = [ss.render_view(scene, K_, plan.T_w_cam[i], H, W)["faces_tested"] for i in picks]
+    assert np.median(tested) < 0.5 * len(scene.face_w), (tested, len(scene.face_w))
+    monkeypatch.setattr(ss, "_CULL_CELL", np.inf)  # one group: every face goes to the per-face test
+    one_group = ss.Scene(textures=scene.textures, boxes=scene.boxes, path=scene.path, road=scene.road,
+                         sun=scene.sun, tex_offset=scene.tex_offset)
+    assert len(one_group.group_faces) == 1
+    for i in picks[::2]:
+        a = ss.render_view(scene, K_, plan.T_w_cam[i], H, W)
+        b = ss.render_view(one_group, K_, plan.T_w_cam[i], H, W)
+        assert b["faces_tested"] == len(scene.face_w)
+        np.testing.assert_array_equal(a["rgb"], b["rgb"])
+        np.testing.assert_array_equal(a["depth"], b["depth"])
 
 
 def test_train_drives_include_near_static_frames(mini_root):
@@ -337,3 +618,5 @@ def test_train_drives_include_near_static_frames(mini_root):
     train = [d for d in m["drives"] if d["split"] == "train"]
     assert sum(d["step_min_m"] < 0.05 for d in train) >= 3
     assert any(abs(d["max_abs_yaw_change_deg"]) > 45 for d in train)
+    # turning snippets both ways in training: left and right turns of > 30 deg
+    assert any(d["left_turn_deg"] > 30 for d in train) and any(d["right_turn_deg"] < -30 for d in train)

@@ -96,3 +96,37 @@ def test_wrong_poses_are_worse_than_ground_truth(mini_root, wrong):
         mask = (valid * (depth > 0)).expand_as(tgt).bool()
         errs.append((warped - tgt).abs()[mask].mean().item())
     assert errs[1] > 1.5 * errs[0], f"{name} frame {t}: gt {errs[0]:.4f} vs {wrong} {errs[1]:.4f}"
+
+
+def test_long_test_drives_have_depth_targets_along_the_whole_route(mini_root):
+    """The depth test frames of the ~1 km test drives cover the route (every DEPTH_TEST_STRIDE-th frame)."""
+    for name in _test_drives(mini_root):
+        date, folder = name.split("/")
+        drive = kitti.RawDrive(mini_root / "raw", date, folder)
+        with_depth = [i for i in range(len(drive.frames)) if drive.depth_path(i).is_file()]
+        assert len(drive.frames) >= 700 and len(with_depth) >= 80
+        assert with_depth[0] < 10 and with_depth[-1] > len(drive.frames) - 10
+
+
+@pytest.fixture(scope="module")
+def clean_and_hard(tmp_path_factory):
+    """A 12-frame drive (every frame with depth) rendered clean and as the harder variant."""
+    from ganvo_lite.data import synthetic as syn
+
+    spec = syn.DriveSpec("2011_09_30", 95, "train", 12)
+    base = tmp_path_factory.mktemp("warp_variants")
+    drives = {}
+    for variant in ("clean", "hard"):
+        syn.render_mini(base / variant, seed=11, workers=1, drives=(spec,), variant=variant)
+        drives[variant] = kitti.RawDrive(base / variant / "raw", spec.date, spec.drive)
+    return drives
+
+
+def test_hard_variant_makes_the_ground_truth_warp_imperfect(clean_and_hard):
+    """On the harder variant the ground-truth warp no longer reproduces the target (exposure, noise,
+    vignetting, moving cars, specular patches), yet it still beats the identity pose."""
+    clean = _errors_on_drive(clean_and_hard["clean"])
+    hard = _errors_on_drive(clean_and_hard["hard"])
+    assert clean["identity"] / clean["gt"] >= MIN_RATIO, clean
+    assert hard["gt"] > 1.5 * clean["gt"], (clean, hard)
+    assert hard["identity"] / hard["gt"] >= 1.5, hard

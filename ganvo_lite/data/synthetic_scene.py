@@ -30,9 +30,11 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from .rotation import rx, ry, rz
+
 __all__ = [
     "TEX_SIZE", "Materials", "TextureBank", "make_texture_bank", "Path2D", "Box", "Scene", "render_view",
-    "camera_rays", "RoadStyle",
+    "camera_rays", "RoadStyle", "MovingCar", "make_movers", "SPECULAR_MATERIALS", "plan_drive", "make_scene",
 ]
 
 TEX_SIZE = 256  # texels per side of every texture tile (a power of two: wrap-around with a bit mask)
@@ -340,6 +342,7 @@ class Path2D:
         self.s = np.asarray(s, dtype=np.float64)
         self.xy = np.asarray(xy, dtype=np.float64)
         self.heading = np.asarray(heading, dtype=np.float64)
+        self.heading_unwrapped = np.unwrap(self.heading)  # for interpolation (computed once: long paths)
         self.ds = float(self.s[1] - self.s[0])
         # A coarse world-anchored grid of starting guesses for the closest-point search. The guess
         # depends only on the grid cell (not on the camera), so path coordinates are a fixed function
@@ -349,23 +352,34 @@ class Path2D:
         self.grid_lo = lo
         self.grid_cell = grid_cell
         nx, ny = (np.ceil((hi - lo) / grid_cell).astype(int) + 1)
-        gx, gy = np.meshgrid(lo[0] + grid_cell * np.arange(nx), lo[1] + grid_cell * np.arange(ny), indexing="ij")
-        cells = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        gx, gy = lo[0] + grid_cell * np.arange(nx), lo[1] + grid_cell * np.arange(ny)
         step = max(1, int(round(1.0 / self.ds)))  # search over 1 m samples, refined by Newton below
         coarse = self.xy[::step].astype(np.float32)
-        best = np.empty(len(cells), dtype=np.int64)
-        for i in range(0, len(cells), 4096):
-            c = cells[i:i + 4096].astype(np.float32)
-            d2 = ((c[:, None, :] - coarse[None, :, :]) ** 2).sum(-1)
-            best[i:i + 4096] = np.argmin(d2, axis=1)
-        self.grid_s = self.s[::step][best].reshape(nx, ny)
+        coarse64 = coarse.astype(np.float64)
+        best = np.empty((nx, ny), dtype=np.int64)
+        # Nearest coarse sample of every cell, block by block (32 x 32 cells): only samples that can be
+        # the nearest for some cell of the block are compared (the cost grows with the path's length,
+        # not with its area times its length). Exactly the argmin over all samples, first index on ties.
+        B = 8
+        for bx in range(0, nx, B):
+            for by in range(0, ny, B):
+                cx = gx[bx:bx + B]
+                cy = gy[by:by + B]
+                centre = np.array([0.5 * (cx[0] + cx[-1]), 0.5 * (cy[0] + cy[-1])])
+                r = 0.5 * math.hypot(cx[-1] - cx[0], cy[-1] - cy[0])
+                dc = np.sqrt(((coarse64 - centre) ** 2).sum(-1))
+                cand = np.nonzero(dc <= dc.min() + 2 * r + 0.01)[0]
+                c = np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1).reshape(-1, 2).astype(np.float32)
+                d2 = ((c[:, None, :] - coarse[None, cand, :]) ** 2).sum(-1)
+                best[bx:bx + B, by:by + B] = cand[np.argmin(d2, axis=1)].reshape(len(cx), len(cy))
+        self.grid_s = self.s[::step][best]
 
     def at(self, s: np.ndarray):
         """Position ``(N, 2)`` and heading ``(N,)`` at arc lengths ``s`` (linear interpolation)."""
         s = np.asarray(s, dtype=np.float64)
         x = np.interp(s, self.s, self.xy[:, 0])
         y = np.interp(s, self.s, self.xy[:, 1])
-        return np.stack([x, y], axis=-1), np.interp(s, self.s, np.unwrap(self.heading))
+        return np.stack([x, y], axis=-1), np.interp(s, self.s, self.heading_unwrapped)
 
     def to_path_coords(self, xy: np.ndarray, iterations: int = 5):
         """World points ``(N, 2)`` -> ``(s (N,), d (N,))``: closest-point arc length and signed offset."""
@@ -374,7 +388,7 @@ class Path2D:
         ix = np.clip(idx[:, 0], 0, self.grid_s.shape[0] - 1)
         iy = np.clip(idx[:, 1], 0, self.grid_s.shape[1] - 1)
         s = self.grid_s[ix, iy]
-        heading = np.unwrap(self.heading)
+        heading = self.heading_unwrapped
         for _ in range(iterations):  # Newton-like steps along the tangent; converge fast near the road
             px = np.interp(s, self.s, self.xy[:, 0])
             py = np.interp(s, self.s, self.xy[:, 1])
@@ -389,7 +403,14 @@ class Path2D:
     def min_distance(self, xy: np.ndarray) -> np.ndarray:
         """Distance ``(N,)`` from each point to the densely sampled centre line (brute force)."""
         xy = np.asarray(xy, dtype=np.float64)
-        d2 = ((xy[:, None, :] - self.xy[None, ::2, :]) ** 2).sum(-1)
+        line = self.xy[::2]
+        # only samples that can be the nearest for some point are compared (exactly the brute-force
+        # minimum; the cost grows with the number of points, not with the path's length times it)
+        centre = xy.mean(axis=0)
+        radius = float(np.sqrt(((xy - centre) ** 2).sum(-1)).max()) if len(xy) else 0.0
+        dc = np.sqrt(((line - centre) ** 2).sum(-1))
+        line = line[dc <= dc.min() + 2 * radius + 1e-6]
+        d2 = ((xy[:, None, :] - line[None, :, :]) ** 2).sum(-1)
         return np.sqrt(d2.min(axis=1))
 
 
@@ -483,26 +504,53 @@ class Scene:
     def __post_init__(self):
         self._build_faces()
 
-    def _build_faces(self):
-        rows = [f for b in self.boxes for f in _box_faces(b)]
-        tints = [b.tint for b in self.boxes for _ in range(5)]
+    def face_table(self, boxes) -> dict:
+        """Face arrays of ``boxes`` (5 faces each, in order), shaded with this scene's sun: ``face_o,
+        face_e1, face_e2, face_n (F, 3)``, ``face_w, face_h (F,)``, ``face_mat (F,)``, ``face_uv0 (F, 2)``,
+        ``face_colour (F, 3)`` (tint times the constant Lambertian shade) and ``face_corners (F, 4, 3)``."""
+        rows = [f for b in boxes for f in _box_faces(b)]
+        tints = [b.tint for b in boxes for _ in range(5)]
         n = len(rows)
-        self.face_o = np.array([r[0] for r in rows], dtype=np.float64).reshape(n, 3)
-        self.face_e1 = np.array([r[1] for r in rows], dtype=np.float64).reshape(n, 3)
-        self.face_e2 = np.array([r[2] for r in rows], dtype=np.float64).reshape(n, 3)
-        self.face_w = np.array([r[3] for r in rows], dtype=np.float64)
-        self.face_h = np.array([r[4] for r in rows], dtype=np.float64)
-        self.face_n = np.array([r[5] for r in rows], dtype=np.float64).reshape(n, 3)
-        self.face_mat = np.array([r[6] for r in rows], dtype=np.int64)
-        self.face_uv0 = np.array([(r[7], r[8]) for r in rows], dtype=np.float64).reshape(n, 2)
+        t = {
+            "face_o": np.array([r[0] for r in rows], dtype=np.float64).reshape(n, 3),
+            "face_e1": np.array([r[1] for r in rows], dtype=np.float64).reshape(n, 3),
+            "face_e2": np.array([r[2] for r in rows], dtype=np.float64).reshape(n, 3),
+            "face_w": np.array([r[3] for r in rows], dtype=np.float64),
+            "face_h": np.array([r[4] for r in rows], dtype=np.float64),
+            "face_n": np.array([r[5] for r in rows], dtype=np.float64).reshape(n, 3),
+            "face_mat": np.array([r[6] for r in rows], dtype=np.int64),
+            "face_uv0": np.array([(r[7], r[8]) for r in rows], dtype=np.float64).reshape(n, 2),
+        }
         sun = np.asarray(self.sun, dtype=np.float64)
         sun = sun / np.linalg.norm(sun)
-        shade = self.ambient + self.diffuse * np.clip(self.face_n @ sun, 0.0, None)
-        self.face_colour = (np.array(tints, dtype=np.float64).reshape(n, 3) * shade[:, None]).astype(np.float32)
-        self.ground_shade = float(self.ambient + self.diffuse * max(sun[2], 0.0))
+        shade = self.ambient + self.diffuse * np.clip(t["face_n"] @ sun, 0.0, None)
+        t["face_colour"] = (np.array(tints, dtype=np.float64).reshape(n, 3) * shade[:, None]).astype(np.float32)
         # corners of every face (n, 4, 3) for culling
-        o, a, b = self.face_o, self.face_e1 * self.face_w[:, None], self.face_e2 * self.face_h[:, None]
-        self.face_corners = np.stack([o, o + a, o + a + b, o + b], axis=1)
+        o, a, b = t["face_o"], t["face_e1"] * t["face_w"][:, None], t["face_e2"] * t["face_h"][:, None]
+        t["face_corners"] = np.stack([o, o + a, o + a + b, o + b], axis=1)
+        return t
+
+    def _build_faces(self):
+        for key, value in self.face_table(self.boxes).items():
+            setattr(self, key, value)
+        n = len(self.face_w)
+        sun = np.asarray(self.sun, dtype=np.float64)
+        sun = sun / np.linalg.norm(sun)
+        self.ground_shade = float(self.ambient + self.diffuse * max(sun[2], 0.0))
+        # faces grouped by a coarse ground grid, each group with a bounding sphere of its corners, so that
+        # a view tests a few hundred spheres before its faces (long drives have thousands of faces)
+        if n:
+            key = np.floor(self.face_corners.mean(axis=1)[:, :2] / _CULL_CELL).astype(np.int64)
+            _, group = np.unique(key, axis=0, return_inverse=True)
+            group = group.ravel()
+            order = np.argsort(group, kind="stable")
+            starts = np.r_[0, np.nonzero(np.diff(group[order]))[0] + 1]
+            self.group_faces = np.split(order, starts[1:])
+            self.group_centre = np.array([self.face_corners[f].reshape(-1, 3).mean(axis=0) for f in self.group_faces])
+            self.group_radius = np.array([np.sqrt(((self.face_corners[f].reshape(-1, 3) - c) ** 2).sum(-1)).max()
+                                          for f, c in zip(self.group_faces, self.group_centre)])
+        else:
+            self.group_faces, self.group_centre, self.group_radius = [], np.zeros((0, 3)), np.zeros(0)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -521,6 +569,7 @@ def camera_rays(K: np.ndarray, H: int, W: int):
 
 
 _NEAR = 0.05
+_CULL_CELL = 40.0  # metres: ground cells that group faces for a first, coarse view-frustum test
 #: The modulation tile holds only frequencies below 24 cycles per tile, so its 64x64 level 2 is
 #: already band-limited enough for every footprint met below ~200 m: one bilinear lookup suffices.
 _MOD_LEVEL = 2
@@ -569,7 +618,7 @@ def _face_rects(corners_c: np.ndarray, K: np.ndarray, H: int, W: int) -> np.ndar
     return np.stack([r0, r1, c0, c1], axis=1)
 
 
-def _cast_faces(scene, visible, corners_c, R, c, K, xn, yn, zbuf, fid, abuf, bbuf, batches: int = 3) -> None:
+def _cast_faces(faces, visible, corners_c, R, c, K, xn, yn, zbuf, fid, abuf, bbuf, batches: int = 3) -> None:
     """Intersect every pixel ray inside each visible face's screen rectangle with that face and keep
     the nearest hit per pixel in the buffers (a z-buffer; ties go to the lower face index, so the
     result does not depend on any processing order).
@@ -588,10 +637,10 @@ def _cast_faces(scene, visible, corners_c, R, c, K, xn, yn, zbuf, fid, abuf, bbu
         return
     near_z = np.maximum(corners_c[..., 2].min(axis=1), _NEAR)  # no point of the face is nearer
     # face planes in camera coordinates
-    o = (scene.face_o[visible] - c) @ R
-    n = scene.face_n[visible] @ R
-    e1 = scene.face_e1[visible] @ R
-    e2 = scene.face_e2[visible] @ R
+    o = (faces.face_o[visible] - c) @ R
+    n = faces.face_n[visible] @ R
+    e1 = faces.face_e1[visible] @ R
+    e2 = faces.face_e2[visible] @ R
     n_o, e1_o, e2_o = np.einsum("ij,ij->i", n, o), np.einsum("ij,ij->i", e1, o), np.einsum("ij,ij->i", e2, o)
     zflat, fflat, aflat, bflat = zbuf.ravel(), fid.ravel(), abuf.ravel(), bbuf.ravel()
     order = np.argsort(near_z, kind="stable")
@@ -613,8 +662,8 @@ def _cast_faces(scene, visible, corners_c, R, c, K, xn, yn, zbuf, fid, abuf, bbu
         a = t * (e1[face, 0] * xs + e1[face, 1] * ys + e1[face, 2]) - e1_o[face]
         b = t * (e2[face, 0] * xs + e2[face, 1] * ys + e2[face, 2]) - e2_o[face]
         k = visible[face]
-        hit = (den < -1e-12) & (t > _NEAR) & (t < zflat[pix]) & (a >= 0) & (a <= scene.face_w[k]) \
-            & (b >= 0) & (b <= scene.face_h[k])
+        hit = (den < -1e-12) & (t > _NEAR) & (t < zflat[pix]) & (a >= 0) & (a <= faces.face_w[k]) \
+            & (b >= 0) & (b <= faces.face_h[k])
         if not hit.any():
             continue
         pix, t, a, b, k = pix[hit], t[hit], a[hit], b[hit], k[hit]
@@ -638,17 +687,70 @@ def _ranges(lengths: np.ndarray) -> np.ndarray:
     return np.arange(total) - np.repeat(starts, lengths)
 
 
-def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int) -> dict:
+class _FaceSet:
+    """The scene's static faces followed by extra ones (moving cars of one frame): the ``face_*``
+    arrays of :meth:`Scene.face_table`, concatenated; static face indices are unchanged."""
+
+    def __init__(self, scene: Scene, extra: dict):
+        for key, value in extra.items():
+            setattr(self, key, np.concatenate([getattr(scene, key), value]))
+
+
+#: View-dependent (non-Lambertian) materials of the ``specular`` effect: (Blinn-Phong strength,
+#: shininess, Fresnel reflection of the sky at grazing angles). Everything else stays Lambertian.
+SPECULAR_MATERIALS = {
+    Materials.CAR_BODY: (0.6, 8.0, 0.3),
+    Materials.CAR_CABIN: (0.9, 30.0, 0.7),   # glass
+    Materials.METAL: (0.45, 8.0, 0.2),
+    Materials.SIGN: (0.35, 10.0, 0.1),
+    Materials.PANEL: (0.5, 8.0, 0.5),        # glass-and-concrete panel facades
+}
+
+
+def _specular_boxes(faces, k, view, sun, sky) -> np.ndarray:
+    """Additive view-dependent colour ``(N, 3)`` of box pixels of faces ``k (N,)`` seen along unit world
+    directions ``view (N, 3)`` (from the surface towards the camera): a Blinn-Phong sun highlight plus
+    a Fresnel-like sky reflection ``(1 - cos)^3``, for :data:`SPECULAR_MATERIALS` only."""
+    mat = faces.face_mat[k]
+    ks, shine, kr = (np.zeros(len(k)) for _ in range(3))
+    for m, (a, b, c) in SPECULAR_MATERIALS.items():
+        sel = mat == m
+        ks[sel], shine[sel], kr[sel] = a, b, c
+    n = faces.face_n[k]
+    half = view + sun[None, :]
+    half /= np.linalg.norm(half, axis=1, keepdims=True)
+    highlight = ks * np.clip(np.einsum("ij,ij->i", n, half), 0.0, 1.0) ** np.maximum(shine, 1.0)
+    grazing = kr * (1.0 - np.clip(np.abs(np.einsum("ij,ij->i", n, view)), 0.0, 1.0)) ** 3
+    return (highlight[:, None] * np.ones(3) + grazing[:, None] * np.asarray(sky)).astype(np.float32)
+
+
+def _wet_patches(scene: Scene, xy: np.ndarray) -> np.ndarray:
+    """Weight ``(N,)`` in [0, 1] of wet (mirror-like) patches at ground points ``xy (N, 2)``: a
+    world-anchored blotch pattern (the modulation tile, another scale and offset) over ~15 % of the ground."""
+    mscale = TEXELS_PER_METRE[Materials.MOD] * 2.3
+    m = scene.textures.sample_level(Materials.MOD, (xy[:, 0] + 311.0) * mscale, (xy[:, 1] - 97.0) * mscale,
+                                    _MOD_LEVEL)[:, 0]
+    return np.clip((0.78 - m) / 0.06, 0.0, 1.0)  # the tile's dark blotches (it is clipped to <= 1 above)
+
+
+def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int, *, movers=(),
+                specular: bool = False) -> dict:
     """Ray-cast one view.
 
     Args:
         scene: the :class:`Scene`.
         K: ``(3,3)`` intrinsics; ``T_w_cam``: ``(4,4)`` camera-to-world pose (camera x right, y down,
             z forward); ``H, W``: image size.
+        movers: extra :class:`Box` es of this view only (the moving cars of the harder variant); their
+            faces get indices after the scene's.
+        specular: add view-dependent shading (:data:`SPECULAR_MATERIALS`, wet road patches), which
+            breaks the brightness constancy the photometric loss assumes (the harder variant).
 
     Returns:
-        dict with ``rgb (H, W, 3) uint8``, ``depth (H, W) float32`` camera-z in metres (``inf`` = sky),
-        ``face (H, W) int64`` (face index, -1 ground, -2 sky) and ``luma (H, W) float32`` in [0, 1].
+        dict with ``rgb (H, W, 3) uint8``, ``rgb_linear (H, W, 3) float32`` (before rounding, may exceed
+        1), ``depth (H, W) float32`` camera-z in metres (``inf`` = sky), ``face (H, W) int64`` (face
+        index, -1 ground, -2 sky), ``luma (H, W) float32`` in [0, 1], ``moving (H, W) bool`` (pixels of
+        ``movers``) and ``faces_tested`` (faces that passed the coarse cull: the per-view cost).
     """
     K = np.asarray(K, dtype=np.float64)
     T = np.asarray(T_w_cam, dtype=np.float64)
@@ -659,6 +761,8 @@ def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int
     R, c = T[:3, :3], T[:3, 3]
     f_mean = 0.5 * (K[0, 0] + K[1, 1])
     xn, yn = camera_rays(K, H, W)
+    sun = np.asarray(scene.sun, dtype=np.float64)
+    sun = sun / np.linalg.norm(sun)
 
     zbuf = np.full((H, W), np.inf)
     fid = np.full((H, W), -2, dtype=np.int64)
@@ -675,12 +779,25 @@ def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int
 
     # --- boxes: cull faces, then intersect each face's plane inside its screen rectangle ---
     nf = len(scene.face_w)
-    if nf:
-        Rt = R.T
-        corners_c = (scene.face_corners - c) @ Rt.T  # (nf, 4, 3) in camera coordinates
-        facing = np.einsum("ij,ij->i", scene.face_n, c - scene.face_o) > 1e-9
-        x, y, z = corners_c[..., 0], corners_c[..., 1], corners_c[..., 2]
+    faces = _FaceSet(scene, scene.face_table(movers)) if len(movers) else scene
+    n_all = len(faces.face_w)
+    faces_tested = 0
+    if n_all:
         fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+        # groups whose bounding sphere lies wholly behind, beyond 400 m or outside one side of the view
+        # hold only faces that the per-face test below would cull: skipped (the result is the same)
+        sc = (scene.group_centre - c) @ R  # (G, 3) camera coordinates
+        planes = np.array([[fx, 0, cx], [-fx, 0, (W - 1) - cx], [0, fy, cy], [0, -fy, (H - 1) - cy]])
+        planes /= np.linalg.norm(planes, axis=1, keepdims=True)
+        r = scene.group_radius
+        out_g = (sc[:, 2] + r < _NEAR) | (sc[:, 2] - r > 400.0) | np.any(sc @ planes.T < -r[:, None], axis=1)
+        cand = np.nonzero(~out_g)[0]
+        cand = np.sort(np.concatenate([scene.group_faces[g] for g in cand])) if len(cand) else np.zeros(0, np.int64)
+        cand = np.concatenate([cand, np.arange(nf, n_all)])  # the movers' faces are always tested
+        faces_tested = len(cand)
+        corners_c = (faces.face_corners[cand] - c) @ R  # (nc, 4, 3) in camera coordinates
+        facing = np.einsum("ij,ij->i", faces.face_n[cand], c - faces.face_o[cand]) > 1e-9
+        x, y, z = corners_c[..., 0], corners_c[..., 1], corners_c[..., 2]
         outside = (
             np.all(z < _NEAR, axis=1)
             | np.all(fx * x + cx * z < 0, axis=1)                      # left of column 0
@@ -689,9 +806,9 @@ def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int
             | np.all(fy * y + (cy - (H - 1)) * z > 0, axis=1)          # below the last row
             | np.all(z > 400.0, axis=1)
         )
-        visible = np.nonzero(facing & ~outside)[0]
-        if len(visible):
-            _cast_faces(scene, visible, corners_c[visible], R, c, K, xn, yn, zbuf, fid, abuf, bbuf)
+        keep = np.nonzero(facing & ~outside)[0]
+        if len(keep):
+            _cast_faces(faces, cand[keep], corners_c[keep], R, c, K, xn, yn, zbuf, fid, abuf, bbuf)
 
     rgb = np.zeros((H, W, 3), dtype=np.float32)
     ray_norm = np.sqrt(xn[None, :] ** 2 + yn[:, None] ** 2 + 1.0)  # |(xn, yn, 1)|
@@ -703,19 +820,22 @@ def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int
         t = zbuf[bm]
         rows, cols = np.nonzero(bm)
         dirs = np.stack([xn[cols], yn[rows], np.ones(len(rows))], axis=1)
-        n_cam = scene.face_n[k] @ R
+        n_cam = faces.face_n[k] @ R
         cos = np.abs(np.einsum("ij,ij->i", n_cam, dirs)) / ray_norm[bm]
-        mat = scene.face_mat[k]
+        mat = faces.face_mat[k]
         scale = TEXELS_PER_METRE[mat]
         footprint = t * ray_norm[bm] / (f_mean * np.sqrt(np.maximum(cos, 0.03)))  # metres per pixel
-        u = (abuf[bm] + scene.face_uv0[k, 0]) * scale
-        v = (bbuf[bm] + scene.face_uv0[k, 1]) * scale
+        u = (abuf[bm] + faces.face_uv0[k, 0]) * scale
+        v = (bbuf[bm] + faces.face_uv0[k, 1]) * scale
         col = scene.textures.sample(mat, u, v, np.log2(footprint * scale))
         # large-scale modulation, anchored to the face (its world-fixed offsets)
         mscale = TEXELS_PER_METRE[Materials.MOD]
-        mod = scene.textures.sample_level(Materials.MOD, (abuf[bm] + scene.face_uv0[k, 0] + 7.3 * k) * mscale,
-                                          (bbuf[bm] + scene.face_uv0[k, 1]) * mscale, _MOD_LEVEL)
-        rgb[bm] = col * mod * scene.face_colour[k]
+        mod = scene.textures.sample_level(Materials.MOD, (abuf[bm] + faces.face_uv0[k, 0] + 7.3 * k) * mscale,
+                                          (bbuf[bm] + faces.face_uv0[k, 1]) * mscale, _MOD_LEVEL)
+        rgb[bm] = col * mod * faces.face_colour[k]
+        if specular:
+            view = -(dirs @ R.T) / ray_norm[bm][:, None]  # unit, world, from the surface to the camera
+            rgb[bm] += _specular_boxes(faces, k, view, sun, scene.sky_horizon)
 
     # --- shade ground pixels ---
     gm = fid == -1
@@ -727,6 +847,12 @@ def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int
         cos = np.abs(dz[gm]) / ray_norm[gm]
         footprint = t * ray_norm[gm] / (f_mean * np.sqrt(np.maximum(cos, 0.03)))
         rgb[gm] = _shade_ground(scene, hit, footprint)
+        if specular:
+            # wet patches: darker, and mirror the sky by a Schlick-Fresnel factor of the viewing angle
+            wet = _wet_patches(scene, hit)[:, None].astype(np.float32)
+            fresnel = (0.02 + 0.98 * (1.0 - cos) ** 5)[:, None].astype(np.float32)
+            sky = np.asarray(scene.sky_horizon, dtype=np.float32)
+            rgb[gm] = rgb[gm] * (1 - 0.45 * wet) + wet * fresnel * sky
 
     # --- sky: a gradient over elevation plus faint clouds, both functions of the ray direction only ---
     sm = fid == -2
@@ -745,7 +871,8 @@ def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int
 
     rgb8 = np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
     luma = (rgb8.astype(np.float32) @ np.array([0.299, 0.587, 0.114], dtype=np.float32)) / 255.0
-    return {"rgb": rgb8, "depth": zbuf.astype(np.float32), "face": fid, "luma": luma}
+    return {"rgb": rgb8, "rgb_linear": rgb, "depth": zbuf.astype(np.float32), "face": fid, "luma": luma,
+            "moving": fid >= nf, "faces_tested": faces_tested}
 
 
 def _coverage(dist: np.ndarray, half_width: float, footprint: np.ndarray) -> np.ndarray:
@@ -841,15 +968,22 @@ class DrivePlan:
     s_range: tuple
 
 
-def plan_drive(rng: np.random.Generator, n_frames: int, kind: str, camera_height: float = 1.65) -> DrivePlan:
-    """Draw a camera trajectory: speed profile, curving path with turns, small pitch/roll/yaw jitter.
+def _integrate_path(s: np.ndarray, kappa: np.ndarray, heading0: float, i0: int):
+    """Positions ``(M, 2)`` and heading ``(M,)`` from curvature ``kappa (M,)`` on the uniform arc-length
+    grid ``s (M,)`` (trapezoidal rule); grid point ``i0`` (s = 0, the first frame) sits at the origin
+    with heading ``heading0``."""
+    ds = float(s[1] - s[0])
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
+    heading = heading - heading[i0] + heading0
+    step = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    xy = np.concatenate([[[0.0, 0.0]], np.cumsum(0.5 * (step[1:] + step[:-1]) * ds, axis=0)])
+    return xy - xy[i0], heading
 
-    ``kind``: ``"train"``/``"val"`` (gentle curves, 0-2 turns of 30-90 deg, usually a near-static stop) or
-    ``"test"`` (always one 65-90 deg turn over ~30-40 m plus a milder one, speeds 0.3-1.5 m/frame).
-    """
-    if n_frames < 4:
-        raise ValueError(f"n_frames must be >= 4, got {n_frames}")
-    steps = n_frames - 1
+
+def _plan_train_route(rng: np.random.Generator, steps: int, kind: str):
+    """Speeds ``(steps,)``, turns and curvature of a short train/val drive (or a short test drive):
+    gentle curves, 0-2 turns of 30-90 deg (test: one 65-90 deg turn plus a milder one back), a
+    near-static stop in most train drives. -> ``(v, turns, s, kappa, s_lo, s_hi)``."""
     # --- speed profile (metres per frame at 10 Hz) ---
     for _ in range(100):
         n_ctrl = max(2, steps // 14 + 2)
@@ -868,8 +1002,7 @@ def plan_drive(rng: np.random.Generator, n_frames: int, kind: str, camera_height
         t = np.arange(steps)
         w = np.clip(np.minimum((t - start + ramp) / ramp, (start + length + ramp - t) / ramp), 0, 1)
         v = v * (1 - w) + rng.uniform(0.0, 0.04) * w
-    frame_s = np.concatenate([[0.0], np.cumsum(v)])
-    total = float(frame_s[-1])
+    total = float(np.sum(v))
 
     # --- curvature along the arc length ---
     s_lo, s_hi = -45.0, total + 110.0
@@ -899,15 +1032,136 @@ def plan_drive(rng: np.random.Generator, n_frames: int, kind: str, camera_height
                     break
     for centre, angle, length in turns:
         kappa = kappa + _turn_profile(s, centre, angle, length)
+    return v, turns, s, kappa, s_lo, s_hi
+
+
+#: Long test drives (the odometry sequences) keep the per-frame heading change below this by slowing
+#: down in turns, as a driver does (3.5 deg at 10 Hz; KITTI's sequences stay mostly below ~4 deg).
+_MAX_YAW_PER_FRAME = np.deg2rad(3.5)
+#: Frames from which a test drive is long: it gets a route of many turns (both ways, an S-bend),
+#: slow stretches and a path length long enough for the KITTI devkit's 100..800 m segments.
+LONG_DRIVE_FRAMES = 300
+#: Parts of a long route more than this arc length apart stay this far from each other (metres), so the
+#: street of one part never runs through the buildings of another (the layout has no junctions).
+_ROUTE_SEPARATION = (150.0, 75.0)
+
+
+def _route_turns(rng: np.random.Generator, length: float) -> list:
+    """Turns ``(centre s, angle rad, arc length m)`` of a long route of about ``length`` metres:
+    junction turns of 45-95 deg and S-bends (two 25-50 deg turns the opposite ways, 4-15 m apart),
+    straights of 45-130 m in between; turn directions switch with probability 0.65. At least one
+    S-bend, and single turns both ways."""
+    turns, events = [], []
+    s = rng.uniform(30, 60)
+    sign = rng.choice([-1.0, 1.0])
+    while s < length - 40:
+        if rng.random() < 0.65:
+            sign = -sign
+        if rng.random() < 0.3:
+            a1, a2 = np.deg2rad(rng.uniform(25, 50, 2))
+            l1, l2 = rng.uniform(18, 28, 2)
+            gap = rng.uniform(4, 15)
+            events.append(("s", [(s + l1 / 2, sign * a1, l1), (s + l1 + gap + l2 / 2, -sign * a2, l2)]))
+            s += l1 + gap + l2
+        else:
+            L = rng.uniform(22, 40)
+            events.append(("j", [(s + L / 2, sign * np.deg2rad(rng.uniform(45, 95)), L)]))
+            s += L
+        s += rng.uniform(45, 130)
+    if len(events) >= 3:
+        kinds = [k for k, _ in events]
+        if "s" not in kinds:  # make the middle junction turn an S-bend of the same extent
+            k = len(events) // 2
+            c, a, L = events[k][1][0]
+            h = L / 2
+            events[k] = ("s", [(c - h / 2 - 2, a * 0.5, h), (c + h / 2 + 2, -a * 0.5, h)])
+        singles = [t[0][1] for k, t in events if k == "j"]
+        if singles and (min(singles) > 0 or max(singles) < 0):  # all junction turns one way: flip one
+            k = [i for i, (kind, _) in enumerate(events) if kind == "j"][len(singles) // 2]
+            c, a, L = events[k][1][0]
+            events[k] = ("j", [(c, -a, L)])
+    for _, ts in events:
+        turns.extend(ts)
+    return turns
+
+
+def _plan_long_route(rng: np.random.Generator, steps: int):
+    """Speeds ``(steps,)``, turns and curvature of a long test drive -> ``(v, turns, s, kappa, s_lo, s_hi)``.
+
+    The route (turns on an arc-length grid) is drawn first and redrawn until no two parts of it come
+    closer than :data:`_ROUTE_SEPARATION`; then the speed: a random cruise profile (0.9-1.75 m/frame
+    control points every 12-20 frames), one or two slow stretches (0.35-0.6 m/frame, "traffic"), and
+    a limit that keeps the heading change per frame below :data:`_MAX_YAW_PER_FRAME` (the car slows
+    down from 12 m before a bend), smoothed over 7 frames.
+    """
+    expected = 1.12 * steps  # metres; turns are placed over this, the path runs straight beyond it
+    s_lo, s_hi = -45.0, 1.9 * steps + 110.0  # speeds are capped at 1.75 m/frame < 1.9
+    ds = 0.25
+    s = np.arange(s_lo, s_hi + ds, ds)
+    i0 = int(round(-s_lo / ds))
+    amp = rng.uniform(0.0, 1.0 / 400.0)
+    base_kappa = amp * np.sin(2 * np.pi * s / rng.uniform(80, 200) + rng.uniform(0, 2 * np.pi))
+    min_sep, sep = _ROUTE_SEPARATION
+    for _ in range(200):
+        turns = _route_turns(rng, expected)
+        kappa = base_kappa.copy()
+        for centre, angle, length in turns:
+            kappa = kappa + _turn_profile(s, centre, angle, length)
+        xy = _integrate_path(s, kappa, 0.0, i0)[0][::20]  # every 5 m (distances do not depend on the heading)
+        far = np.abs(s[::20][:, None] - s[::20][None, :]) > min_sep
+        d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)
+        if not np.any(far & (d2 < sep ** 2)):
+            break
+    else:  # pragma: no cover - the draw above succeeds within a few tries
+        raise RuntimeError("could not draw a long route that keeps clear of itself")
+
+    # speed limit from the curvature ahead (12 m) and behind (4 m): yaw per frame = v * |kappa|
+    win = int(16 / ds) + 1
+    padded = np.pad(np.abs(kappa), (int(4 / ds), int(12 / ds)), mode="edge")
+    ahead = np.lib.stride_tricks.sliding_window_view(padded, win)
+    v_limit = _MAX_YAW_PER_FRAME / np.maximum(ahead.max(axis=1), 1e-9)
+    t = np.arange(steps)
+    for attempt in range(100):
+        n_ctrl = max(2, steps // int(rng.integers(12, 21)) + 2)
+        idx = np.linspace(0, steps - 1, n_ctrl) + np.r_[0, rng.uniform(-3, 3, n_ctrl - 2), 0]
+        idx = np.sort(np.clip(idx, 0, steps - 1))
+        idx[-1] = max(idx[-1], idx[-2] + 1)
+        cruise = _smooth_interp(steps, idx, rng.uniform(0.9, 1.75, n_ctrl))
+        for _slow in range(int(rng.integers(1, 3))):
+            start, length, ramp = int(rng.integers(20, steps - 80)), int(rng.integers(25, 50)), 8
+            w = np.clip(np.minimum((t - start + ramp) / ramp, (start + length + ramp - t) / ramp), 0, 1)
+            cruise = cruise * (1 - w) + rng.uniform(0.35, 0.6) * w
+        v = np.empty(steps)
+        pos = 0.0
+        for i in range(steps):  # forward integration: the limit depends on where the car is
+            v[i] = min(cruise[i], float(np.interp(pos, s, v_limit)))
+            pos += v[i]
+        v = np.convolve(np.pad(v, 3, mode="edge"), np.array([1, 2, 3, 4, 3, 2, 1]) / 16.0, mode="valid")
+        if float(v.sum()) >= 0.95 * expected and v.min() < 0.6 and v.max() > 1.3:
+            break
+    return v, turns, s, kappa, s_lo, s_hi
+
+
+def plan_drive(rng: np.random.Generator, n_frames: int, kind: str, camera_height: float = 1.65) -> DrivePlan:
+    """Draw a camera trajectory: speed profile, curving path with turns, small pitch/roll/yaw jitter.
+
+    ``kind``: ``"train"``/``"val"`` (gentle curves, 0-2 turns of 30-90 deg, usually a near-static stop) or
+    ``"test"``. A test drive of at least :data:`LONG_DRIVE_FRAMES` frames is a long route (see
+    :func:`_plan_long_route`: many turns both ways, an S-bend, slow stretches, ~1.1 m/frame on
+    average); a shorter one has one 65-90 deg turn over ~30-40 m plus a milder one back, speeds 0.3-1.5
+    m/frame.
+    """
+    if n_frames < 4:
+        raise ValueError(f"n_frames must be >= 4, got {n_frames}")
+    steps = n_frames - 1
+    if kind == "test" and n_frames >= LONG_DRIVE_FRAMES:
+        v, turns, s, kappa, s_lo, s_hi = _plan_long_route(rng, steps)
+    else:
+        v, turns, s, kappa, s_lo, s_hi = _plan_train_route(rng, steps, kind)
+    frame_s = np.concatenate([[0.0], np.cumsum(v)])
     heading0 = rng.uniform(-np.pi, np.pi)
     # integrate heading and position from s = 0 (the first frame sits at the origin)
-    i0 = int(round(-s_lo / ds))
-    heading = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
-    heading = heading - heading[i0] + heading0
-    step = np.stack([np.cos(heading), np.sin(heading)], axis=1)
-    xy = np.concatenate([[[0.0, 0.0]], np.cumsum(0.5 * (step[1:] + step[:-1]) * ds, axis=0)])
-    xy = xy - xy[i0]
-    path = Path2D(s, xy, heading)
+    path = Path2D(s, *_integrate_path(s, kappa, heading0, int(round(-s_lo / (s[1] - s[0])))))
 
     # --- camera poses: on the lane with a slow lateral drift, jitter as functions of arc length ---
     def wobble(amplitude, wavelengths):
@@ -927,26 +1181,11 @@ def plan_drive(rng: np.random.Generator, n_frames: int, kind: str, camera_height
         f = np.array([math.cos(psi[i]), math.sin(psi[i]), 0.0])
         left = np.array([-math.sin(psi[i]), math.cos(psi[i]), 0.0])
         R0 = np.stack([-left, np.array([0.0, 0.0, -1.0]), f], axis=1)  # columns: camera x, y, z in world
-        R = R0 @ _rx(pitch[i]) @ _ry(yaw[i]) @ _rz(roll[i])
+        R = R0 @ rx(pitch[i]) @ ry(yaw[i]) @ rz(roll[i])
         T[i, :3, :3] = R
         T[i, :3, 3] = [pos[i, 0] + lateral[i] * left[0], pos[i, 1] + lateral[i] * left[1], height[i]]
         T[i, 3, 3] = 1.0
     return DrivePlan(path=path, frame_s=frame_s, T_w_cam=T, speeds=v, turns=turns, s_range=(s_lo, s_hi))
-
-
-def _rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def _rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -998,8 +1237,8 @@ def make_layout(rng: np.random.Generator, plan: DrivePlan, road: RoadStyle) -> l
     path = plan.path
     s_lo, s_hi = plan.s_range
     boxes: list[Box] = []
-    kappa_at = lambda s: abs(np.interp(s + 0.5, path.s, np.unwrap(path.heading)) -
-                             np.interp(s - 0.5, path.s, np.unwrap(path.heading)))
+    kappa_at = lambda s: abs(np.interp(s + 0.5, path.s, path.heading_unwrapped) -
+                             np.interp(s - 0.5, path.s, path.heading_unwrapped))
 
     for side, kerb in ((-1, road.road_right), (1, road.road_left)):
         walk_out = abs(kerb) + road.sidewalk
@@ -1083,6 +1322,80 @@ def make_layout(rng: np.random.Generator, plan: DrivePlan, road: RoadStyle) -> l
                                  Materials.CRATE, Materials.CRATE, colour, u_offset=rng.uniform(0, 2)))
             s += rng.uniform(6, 25)
     return boxes
+
+
+@dataclass
+class MovingCar:
+    """A car driving along the road (the harder variant): it breaks the static-scene assumption.
+
+    ``s (N,)``: arc length of its centre at each frame (``nan``: not there); ``d``: lateral offset in
+    path coordinates; ``oncoming``: drives against the camera's direction. The body is the parked
+    cars' three boxes (tyres, body, cabin), textured in its own face coordinates (rigid motion).
+    """
+
+    s: np.ndarray
+    d: float
+    oncoming: bool
+    length: float
+    width: float
+    h_body: float
+    cab_length: float
+    cab_height: float
+    cab_shift: float
+    colour: tuple
+    u_offset: float
+
+    def boxes(self, path: Path2D, i: int) -> list:
+        """Its boxes at frame ``i`` (empty when it is not there)."""
+        s = float(self.s[i])
+        if not math.isfinite(s):
+            return []
+        centre, yaw = _place(path, s, self.d, math.pi if self.oncoming else 0.0)
+        colour = np.asarray(self.colour)
+        c, sn = math.cos(yaw), math.sin(yaw)
+        cab = (centre[0] + self.cab_shift * c, centre[1] + self.cab_shift * sn)
+        return [
+            Box(centre, 0.12, yaw, (self.length - 0.3, self.width - 0.1, 0.3), Materials.TYRE),
+            Box(centre, 0.35, yaw, (self.length, self.width, self.h_body), Materials.CAR_BODY, Materials.CAR_BODY,
+                tuple(colour), u_offset=self.u_offset),
+            Box(cab, 0.35 + self.h_body, yaw, (self.cab_length, self.width - 0.2, self.cab_height),
+                Materials.CAR_CABIN, Materials.CAR_BODY, tuple(0.5 + 0.5 * colour), u_offset=self.u_offset),
+        ]
+
+
+def make_movers(rng: np.random.Generator, plan: DrivePlan, road: RoadStyle | None = None) -> list:
+    """A few :class:`MovingCar` s for ``plan`` (about one per 40 frames, at least one).
+
+    Two kinds, drawn 40/60: a car ahead in the camera's lane whose gap follows the camera (8-35 m,
+    changing smoothly, so it never collides and moves little in the image: the classic "infinite
+    depth" case), and oncoming cars in the other lane (0.6-1.4 m/frame towards the camera), each for a
+    window of 30-120 frames.
+    """
+    road = RoadStyle() if road is None else road
+    n = len(plan.frame_s)
+    d_oncoming = 0.5 * (road.centre_line + road.road_left) + 0.25  # between the centre line and parked cars
+    movers = []
+    for _ in range(max(1, int(round(n / 40)))):
+        L, Wd = rng.uniform(3.8, 4.8), rng.uniform(1.7, 1.9)
+        start = int(rng.integers(0, max(1, n - 10)))
+        window = int(rng.integers(30, 121))
+        frames = np.arange(n)
+        active = (frames >= start) & (frames < start + window)
+        if rng.random() < 0.4:
+            phase, period = rng.uniform(0, 2 * np.pi), rng.uniform(30, 90)
+            gap = 21.5 + 13.5 * np.sin(2 * np.pi * frames / period + phase)
+            s, d, oncoming = plan.frame_s + gap, 0.0, False
+        else:
+            speed = rng.uniform(0.6, 1.4)
+            s0 = plan.frame_s[min(start, n - 1)] + rng.uniform(40, 90)
+            s, d, oncoming = s0 - speed * (frames - start), d_oncoming, True
+        s = np.where(active & (s > plan.s_range[0] + 5) & (s < plan.s_range[1] - 5), s, np.nan)
+        movers.append(MovingCar(s=s, d=d, oncoming=oncoming, length=L, width=Wd, h_body=rng.uniform(0.65, 0.85),
+                                cab_length=L * rng.uniform(0.45, 0.6), cab_height=rng.uniform(0.45, 0.6),
+                                cab_shift=rng.uniform(-0.4, 0.1) * L / 4,
+                                colour=tuple(_CAR_COLOURS[rng.integers(len(_CAR_COLOURS))]),
+                                u_offset=rng.uniform(0, 4.5)))
+    return movers
 
 
 def make_scene(rng: np.random.Generator, plan: DrivePlan, road: RoadStyle | None = None) -> Scene:
