@@ -25,12 +25,10 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
-import torch
-
-from .. import evaluation as ev
-from .. import inference
 from ..fileio import atomic_write
+
+# numpy/torch and the packages that import torch are imported inside the functions that use them:
+# `evaluate --help` only builds the parser (python -m ganvo_lite imports the chosen command's module)
 
 PAPER_NOTE = "published rows: real KITTI (a different dataset from the miniature one; compare the protocol, not the values)"
 
@@ -46,12 +44,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--raw-root", type=Path, default=None, help="depth: KITTI raw root (default <data>/raw)")
     p.add_argument("--gt", choices=("auto", "velodyne", "png"), default="auto",
                    help="depth ground truth: annotated PNG if present else velodyne (auto), or force one")
-    p.add_argument("--cap", type=float, default=ev.DEPTH_CAP, help="depth cap in metres (80; 50 for Garg's rows)")
+    p.add_argument("--cap", type=float, default=None, help="depth cap in metres (default 80; 50 for Garg's rows)")
     p.add_argument("--no-median-scaling", action="store_true", help="metric depth: skip per-image median scaling")
     p.add_argument("--max-frames", type=int, default=0, help="depth: evaluate at most this many split frames (0 = all)")
     p.add_argument("--odometry-root", type=Path, default=None, help="pose: KITTI odometry root (default <data>/odometry)")
     p.add_argument("--sequences", default="09,10", help="pose: comma-separated odometry sequences (default 09,10)")
-    p.add_argument("--ate-length", type=int, default=ev.ATE_SNIPPET_LENGTH, help="frames per ATE snippet (5)")
+    p.add_argument("--ate-length", type=int, default=None, help="frames per ATE snippet (default 5, Table I)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/evaluate/<checkpoint name>)")
     p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
     p.add_argument("--batch-size", type=int, default=8)
@@ -59,6 +57,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _device(name: str) -> torch.device:
+    import torch
+
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(name)
@@ -89,6 +89,10 @@ def _gt_depth(drive, frame: str, source: str) -> np.ndarray:
 
 
 def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
+    import numpy as np
+
+    from .. import evaluation as ev
+    from .. import inference
     from ..data.dataset import SnippetDataset
     from ..data.kitti import RawDrive
 
@@ -143,6 +147,10 @@ def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device)
 
 
 def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
+    import numpy as np
+
+    from .. import evaluation as ev
+    from .. import inference
     from ..data.dataset import SnippetDataset
     from ..data.odometry import OdometrySequence
 
@@ -239,7 +247,11 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
 
 
 def run(args: argparse.Namespace) -> int:
+    from .. import evaluation as ev
     from ..training import load_models
+
+    args.cap = ev.DEPTH_CAP if args.cap is None else args.cap
+    args.ate_length = ev.ATE_SNIPPET_LENGTH if args.ate_length is None else args.ate_length
 
     device = _device(args.device)
     models, cfg = load_models(args.checkpoint, device)
