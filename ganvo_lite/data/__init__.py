@@ -1,6 +1,22 @@
-"""Data: readers for KITTI raw (:mod:`.kitti`), KITTI odometry (:mod:`.odometry`), Cityscapes
-(:mod:`.cityscapes`), split files (:mod:`.splits`), the snippet dataset (:mod:`.dataset`) and the
-synthetic miniature dataset (:mod:`.synthetic`).
+"""Data: from files on disk to snippet tensors.
+
+Readers of the dataset layouts::
+
+    calib.py        "key: numbers" calibration text, shared by the KITTI raw and odometry readers
+    rotation.py     numpy Rx / Ry / Rz and friends (file formats, the renderer)
+    sequence.py     FrameSequence: what a raw drive and an odometry sequence share (frames, K, image size)
+    kitti.py        KITTI raw: calibration, OXTS poses, LiDAR, depth PNGs, RawDrive
+    odometry.py     KITTI odometry: calib.txt, poses, times, OdometrySequence (colour or grey camera)
+    cityscapes.py   Cityscapes video frames and camera files
+    splits.py       Eigen / SfMLearner split files
+
+Datasets::
+
+    dataset.py      SnippetDataset (N-frame snippets with K, from the readers above)
+    prepared.py     PreparedSnippetDataset and the readers of a folder written by ganvo_lite.prepare
+
+The synthetic miniature dataset: ``synthetic.py`` (render, ``ensure_mini``) and ``synthetic_scene.py``.
+Data flows one way: readers -> datasets; nothing here imports training or models.
 
 Submodules are imported on demand (``from ganvo_lite.data import kitti``) so that importing this
 package stays cheap.

@@ -17,6 +17,10 @@ Frames used below (all 4x4 matrices map points *from* the first-named frame *int
 - camera 0 (unrectified): the left grey camera; ``T_velo_to_cam0`` comes from ``calib_velo_to_cam.txt``.
 - rectified camera 2: x right, y down, z forward; ``T_cam0_to_cam2 = [I | K^-1 p4] @ R_rect_00`` where
   ``P_rect_02 = K [I | t]`` (``p4`` is its 4th column, so ``t = K^-1 p4``: the baseline, ~6 cm in x).
+
+The ``key: numbers`` parsing is :mod:`.calib`'s (shared with :mod:`.odometry`); the KITTI odometry
+readers (``read_odometry_calib``, ``read_poses``, ...) live in :mod:`.odometry` and are re-exported here
+because the course's API lists them under ``data.kitti`` too.
 """
 from __future__ import annotations
 
