@@ -1,5 +1,13 @@
 """Figures for depth and trajectories (matplotlib; every function returns a Figure, none calls ``show``).
 
+One look across the course: :func:`use_course_style` (called once in every notebook's set-up cell) sets
+a readable resolution and font, and the colour maps below are the only ones the course uses - depth in
+metres (:data:`DEPTH_CMAP`, near = bright), errors (:data:`ERROR_CMAP`) and the trajectory styles
+(:data:`TRAJECTORY_STYLE`: ground truth black, ours blue, baselines grey/orange).
+
+- :func:`depth_image`, :func:`error_image`: one depth map in metres / one error map drawn into an Axes,
+  with its colour bar.
+
 - :func:`colorize_depth`: depth -> uint8 RGB through a colour map of inverse depth (near = bright).
 - :func:`plot_trajectories`: top view (x-z plane of the camera frame) of predictions vs ground truth,
   like Fig. 3 of the GANVO paper.
@@ -18,24 +26,60 @@ from matplotlib.figure import Figure
 from . import evaluation as ev
 
 DEFAULT_CMAP = "magma"     #: inverse-depth colour map (monodepth2's choice: near bright, far dark)
+DEPTH_CMAP = "magma_r"     #: depth in metres: the same look as DEFAULT_CMAP on inverse depth (near bright)
+ERROR_CMAP = "viridis"     #: per-pixel errors (|g - p| / g, photometric |error|): dark = small
+TRAJECTORY_STYLE = {       #: matplotlib styles of the trajectory roles, the same in every figure
+    "ground truth": dict(color="black", ls="-", lw=2.0),
+    "ours": dict(color="tab:blue", ls="--", lw=1.6),
+    "baseline": dict(color="tab:gray", ls=":", lw=1.4),
+    "other": dict(color="tab:orange", ls="-.", lw=1.4),
+}
 DISPARITY_PERCENTILE = 95  #: upper end of the colour range = this percentile of inverse depth
-FIG_DPI = 80               #: figures stay small (notebooks are committed with their outputs)
+FIG_DPI = 100              #: readable figures; the committed PNGs stay small because the figures are small
 
-__all__ = ["colorize_depth", "plot_trajectories", "depth_grid", "error_map", "trajectory_xz"]
+__all__ = ["colorize_depth", "plot_trajectories", "depth_grid", "error_map", "trajectory_xz", "depth_image", "error_image",
+           "use_course_style", "DEPTH_CMAP", "ERROR_CMAP", "TRAJECTORY_STYLE"]
+
+#: rcParams of :func:`use_course_style` (tested: dpi >= 100, titles and labels readable)
+COURSE_RC = {"figure.dpi": FIG_DPI, "savefig.dpi": FIG_DPI, "font.size": 10, "axes.titlesize": 10,
+             "axes.labelsize": 10, "legend.fontsize": 9, "xtick.labelsize": 9, "ytick.labelsize": 9,
+             "image.cmap": DEPTH_CMAP, "figure.autolayout": False}
+
+
+def use_course_style() -> None:
+    """Set the course's figure style on pyplot (resolution, fonts, default image colour map).
+
+    Called once in every notebook's set-up cell; figures made with :class:`matplotlib.figure.Figure`
+    by this module use :data:`FIG_DPI` themselves.
+    """
+    import matplotlib.pyplot as plt  # pyplot only where a notebook asks for its global style
+
+    plt.rcParams.update(COURSE_RC)
+
+
+def _np(x, name: str) -> np.ndarray:
+    """numpy / torch / list -> float64 ndarray (torch tensors are detached and moved to the CPU)."""
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().double().numpy()
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an array of numbers, got {type(x).__name__}") from exc
 
 
 def _depth2d(depth, name: str) -> np.ndarray:
-    d = ev._np(depth, name)
+    d = _np(depth, name)
+    shape = d.shape
     while d.ndim > 2 and d.shape[0] == 1:
         d = d[0]
     if d.ndim != 2:
-        raise ValueError(f"{name} must be an (H, W) depth map, got shape {ev._np(depth, name).shape}")
+        raise ValueError(f"{name} must be an (H, W) depth map, got shape {shape}")
     return d
 
 
 def _image_rgb(img, name: str) -> np.ndarray:
     """(H, W, 3) float in [0, 1] from (3, H, W) / (H, W, 3) float or uint8."""
-    a = ev._np(img, name, np.float64) if not (isinstance(img, np.ndarray) and img.dtype == np.uint8) else img / 255.0
+    a = _np(img, name) if not (isinstance(img, np.ndarray) and img.dtype == np.uint8) else img / 255.0
     if a.ndim == 4 and a.shape[0] == 1:
         a = a[0]
     if a.ndim == 3 and a.shape[0] == 3 and a.shape[2] != 3:
@@ -69,9 +113,11 @@ def colorize_depth(depth, cmap: str = DEFAULT_CMAP, vmax_disp: float | None = No
 
 def trajectory_xz(traj) -> np.ndarray:
     """``(M, 2)`` top-view coordinates (x, z) of ``(M, 4, 4)`` / ``(M, 3, 4)`` poses or ``(M, 3)`` positions."""
-    a = ev._np(traj, "traj")
+    a = _np(traj, "traj")
     if a.ndim == 3:
-        a = ev._poses(a, "traj")[:, :3, 3]
+        if a.shape[1:] not in ((4, 4), (3, 4)):
+            raise ValueError(f"traj must be (M, 4, 4) / (M, 3, 4) poses or (M, 3) positions, got shape {a.shape}")
+        a = a[:, :3, 3]
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"traj must be (M, 4, 4) poses or (M, 3) positions, got shape {a.shape}")
     return a[:, [0, 2]]
@@ -94,11 +140,18 @@ def plot_trajectories(gt, preds: Mapping[str, object] | None = None, title: str 
     else:
         fig = ax.figure
     g = trajectory_xz(gt)
-    ax.plot(g[:, 0], g[:, 1], "k-", lw=2, label="ground truth")
+    ax.plot(g[:, 0], g[:, 1], label="ground truth", **TRAJECTORY_STYLE["ground truth"])
     ax.plot(g[:1, 0], g[:1, 1], "ko", ms=5)
+    n_ours = 0
     for name, traj in (preds or {}).items():
         p = trajectory_xz(traj)
-        ax.plot(p[:, 0], p[:, 1], "--", lw=1.5, label=name)
+        if name.startswith("ours"):
+            # a second curve of our own (another alignment) keeps the blue family, drawn solid and lighter
+            style = dict(TRAJECTORY_STYLE["ours"], **({} if n_ours == 0 else dict(color="tab:cyan", ls="-")))
+            n_ours += 1
+        else:
+            style = TRAJECTORY_STYLE["baseline" if _is_baseline(name) else "other"]
+        ax.plot(p[:, 0], p[:, 1], label=name, **style)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -109,9 +162,52 @@ def plot_trajectories(gt, preds: Mapping[str, object] | None = None, title: str 
     return fig
 
 
+def _is_baseline(name: str) -> bool:
+    return any(w in name.lower() for w in ("straight", "constant", "zero", "baseline", "untrained"))
+
+
+def depth_image(ax, depth, vmax: float | None = None, title: str | None = None, label: str = "depth [m]",
+                mask_invalid: bool = True):
+    """Draw an ``(H, W)`` depth map in metres into ``ax`` with a colour bar (:data:`DEPTH_CMAP`).
+
+    Pixels without depth (0 or non-finite) are masked and drawn white, so "no measurement" (e.g. the sky
+    of ground truth) is never mistaken for "far". ``vmax`` defaults to the 99th percentile of the valid
+    depths. Returns the ``AxesImage``.
+    """
+    d = _depth2d(depth, "depth")
+    valid = np.isfinite(d) & (d > 0)
+    if vmax is None:
+        vmax = float(np.percentile(d[valid], 99)) if valid.any() else 1.0
+    cm = colormaps[DEPTH_CMAP].with_extremes(bad="white")
+    data = np.ma.masked_where(~valid, d) if mask_invalid else d
+    im = ax.imshow(data, cmap=cm, vmin=0.0, vmax=vmax, interpolation="nearest")
+    ax.figure.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label=label)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title)
+    return im
+
+
+def error_image(ax, err, vmax: float = 0.3, title: str | None = None, label: str = "|error|"):
+    """Draw an ``(H, W)`` error map into ``ax`` with a colour bar (:data:`ERROR_CMAP`, NaN = white).
+
+    Returns the ``AxesImage``.
+    """
+    e = _depth2d(err, "err")
+    cm = colormaps[ERROR_CMAP].with_extremes(bad="white")
+    im = ax.imshow(np.ma.masked_invalid(e), cmap=cm, norm=Normalize(0.0, vmax), interpolation="nearest")
+    ax.figure.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label=label)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title)
+    return im
+
+
 def depth_grid(images: Sequence, pred_depths: Sequence, gt_depths: Sequence | None = None,
                titles: Sequence[str] | None = None, max_depth: float = ev.DEPTH_CAP,
-               cmap: str = "magma_r", width: float = 9.0, median_scaling: bool = True) -> Figure:
+               cmap: str = DEPTH_CMAP, width: float = 9.0, median_scaling: bool = True) -> Figure:
     """Rows of image / predicted depth / ground-truth depth with colour bars (like Fig. 4 of the paper).
 
     Depth panels show metres on a common scale ``[0, vmax]`` per row (vmax = 99th percentile of the
@@ -159,7 +255,7 @@ def depth_grid(images: Sequence, pred_depths: Sequence, gt_depths: Sequence | No
                 ax.imshow(data)
             else:
                 im = ax.imshow(data, cmap=cmap, vmin=0.0, vmax=vmax, interpolation="nearest")
-                fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02)
+                fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="m")
             ax.set_xticks([])
             ax.set_yticks([])
             if i == 0:
@@ -179,7 +275,7 @@ def error_map(gt, pred, cap: float = ev.DEPTH_CAP, median_scaling: bool = True, 
     err = ev.depth_error_image(gt, pred, cap=cap, median_scaling=median_scaling, crop=crop)
     fig = Figure(figsize=figsize, dpi=FIG_DPI, layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
-    cm = colormaps["viridis"].with_extremes(bad="white")
+    cm = colormaps[ERROR_CMAP].with_extremes(bad="white")
     im = ax.imshow(np.ma.masked_invalid(err), cmap=cm, norm=Normalize(0.0, vmax), interpolation="nearest")
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="|g - p| / g")
     ax.set_xticks([])

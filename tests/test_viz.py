@@ -92,3 +92,23 @@ def test_library_does_not_touch_pyplot_figures():
     before = plt.get_fignums()
     viz.plot_trajectories(ev.constant_velocity_baseline(3))
     assert plt.get_fignums() == before
+
+
+def test_course_style_is_readable_and_depth_image_has_a_metre_colour_bar():
+    import matplotlib.pyplot as plt
+
+    old = dict(plt.rcParams)
+    try:
+        viz.use_course_style()
+        assert plt.rcParams["figure.dpi"] >= 100 and plt.rcParams["font.size"] >= 10
+    finally:
+        plt.rcParams.update(old)
+    fig = Figure(dpi=viz.FIG_DPI)
+    ax = fig.add_subplot()
+    d = np.array([[1.0, 2.0], [0.0, 4.0]])
+    im = viz.depth_image(ax, d, vmax=5.0)
+    assert im.get_cmap().name.startswith(viz.DEPTH_CMAP) and im.get_clim() == (0.0, 5.0)
+    assert bool(im.get_array().mask[1, 0]) and not im.get_array().mask[0, 0]   # no depth: masked (white)
+    assert fig.axes[-1].get_ylabel() == "depth [m]"
+    im_e = viz.error_image(fig.add_subplot(), np.array([[0.1, np.nan]]), vmax=0.3)
+    assert im_e.get_cmap().name.startswith(viz.ERROR_CMAP) and bool(im_e.get_array().mask[0, 1])

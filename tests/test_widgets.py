@@ -1,0 +1,160 @@
+"""Tests of ganvo_lite.widgets: every explorer's render function and compute callback, against
+independent computations (hand cases) or the library function it is a layer over; and the explorer's
+static fallback (shown once, with readable text in place of the widget repr)."""
+import math
+
+import numpy as np
+import pytest
+import torch
+from matplotlib.figure import Figure
+
+from ganvo_lite import evaluation as ev
+from ganvo_lite import geometry as geo
+from ganvo_lite import losses, viz
+from ganvo_lite import widgets as gw
+
+
+def _scene(W=24, H=10, shift_px=2):
+    """A textured source and the target it becomes under a pure x-translation (fronto-parallel plane)."""
+    g = torch.Generator().manual_seed(0)
+    src = torch.rand(1, 3, H, W, generator=g, dtype=torch.float64)
+    fx, Z = 20.0, 4.0
+    K = torch.tensor([[[fx, 0.0, W / 2 - 0.5], [0.0, fx, H / 2 - 0.5], [0.0, 0.0, 1.0]]], dtype=torch.float64)
+    t = shift_px * Z / fx                    # u_s = u_t + fx t / Z: the target is the source shifted left
+    tgt = torch.zeros_like(src)
+    tgt[..., :W - shift_px] = src[..., shift_px:]
+    depth = torch.full((1, 1, H, W), Z, dtype=torch.float64)
+    return src, tgt, depth, K, t, shift_px
+
+
+def test_warp_error_is_zero_at_the_true_pose_and_counts_only_valid_pixels():
+    src, tgt, depth, K, t, shift = _scene()
+    res = gw.warp_error(src, tgt, depth, K, [t, 0, 0, 0, 0, 0])
+    assert res["l1"] < 1e-10
+    # the right-most `shift` columns have nothing to sample: NaN in the error map
+    assert np.isnan(res["error"][:, -shift:]).all() and np.isfinite(res["error"][:, :-shift]).all()
+    # a wrong pose: the error equals the hand-computed mean over the counted pixels
+    wrong = gw.warp_error(src, tgt, depth, K, [0, 0, 0, 0, 0, 0])
+    hand = (src - tgt).abs().mean(1)[0].numpy()
+    assert wrong["l1"] == pytest.approx(hand.mean(), rel=1e-12)
+
+
+def test_pose_warp_figure_shows_the_error_with_a_colour_bar():
+    src, tgt, depth, K, t, _ = _scene()
+    fig = gw.pose_warp_figure(src, tgt, depth, K, tx=t)
+    assert isinstance(fig, Figure)
+    titles = [ax.get_title() for ax in fig.axes]
+    assert "|error|, mean L1 0.000" in titles
+    assert any(ax.get_ylabel() == "|error|" for ax in fig.axes)  # the colour bar's label
+
+
+def test_explorer_shows_the_static_figure_then_readable_text(monkeypatch):
+    import IPython.display
+    import ipywidgets as w
+
+    shown = []
+    monkeypatch.setattr(IPython.display, "display", lambda obj, raw=False: shown.append((obj, raw)))
+    calls = []
+
+    def render(a):
+        calls.append(a)
+        return Figure()
+
+    slider = w.FloatSlider(value=0.5, min=0, max=1)
+    assert gw.explorer(render, {"a": slider}) is None                     # nothing for a cell to print
+    assert calls == [0.5] and isinstance(shown[0][0], Figure)              # static fallback first
+    bundle, raw = shown[1]
+    assert raw and bundle["text/plain"] == gw.WIDGET_TEXT
+    assert "application/vnd.jupyter.widget-view+json" in bundle
+    slider.value = 0.25                                                    # a move redraws
+    assert calls == [0.5, 0.25]
+    assert isinstance(shown[2][0], Figure)                                 # redrawn into the Output
+
+
+def test_constant_motion_trajectory_hand_cases():
+    # 1 m forward per frame: z = 0, 1, 2, ...
+    straight = gw.constant_motion_trajectory([0, 0, 1.0, 0, 0, 0], num_frames=5)
+    np.testing.assert_allclose(straight[:, :3, 3], [[0, 0, k] for k in range(5)], atol=1e-12)
+    # a constant yaw (ry) of 2 pi / N with a constant step closes a regular N-gon
+    n = 12
+    loop = gw.constant_motion_trajectory([0, 0, 1.0, 0, 2 * math.pi / n, 0], num_frames=n + 1)
+    np.testing.assert_allclose(loop[-1], np.eye(4), atol=1e-9)
+    side = np.linalg.norm(np.diff(loop[:, :3, 3], axis=0), axis=1)
+    np.testing.assert_allclose(side, 1.0, atol=1e-12)
+    with pytest.raises(ValueError, match="num_frames"):
+        gw.constant_motion_trajectory([0] * 6, num_frames=1)
+
+
+def test_pose_trajectory_figure_draws_the_integrated_path():
+    fig = gw.pose_trajectory_figure(tz=1.0, ry=0.05, num_frames=20)
+    line = fig.axes[0].get_lines()[0]
+    xz = viz.trajectory_xz(gw.constant_motion_trajectory([0, 0, 1.0, 0, 0.05, 0], 20))
+    np.testing.assert_allclose(line.get_xdata(), xz[:, 0])
+    np.testing.assert_allclose(line.get_ydata(), xz[:, 1])
+
+
+def test_loss_along_pose_axis_matches_the_library_loss_and_is_lowest_at_the_truth():
+    src, tgt, depth, K, t, _ = _scene()
+    T = geo.pose_vec_to_mat(torch.tensor([[t, 0, 0, 0, 0, 0]], dtype=torch.float64))[:, None]   # (1,1,4,4)
+    offs = [-0.2, 0.0, 0.2]
+    lg = gw.loss_along_pose_axis(tgt, src[:, None], depth, K, T, "tx", offs)
+    for off, value in zip(offs, lg):
+        T_off = geo.pose_vec_to_mat(torch.tensor([[t + off, 0, 0, 0, 0, 0]], dtype=torch.float64))
+        warped, valid = geo.inverse_warp(src, depth, T_off, K)
+        assert value == pytest.approx(float(losses.view_reconstruction_loss(tgt, [warped], [valid])), rel=1e-12)
+    assert lg[1] < 1e-10 < lg[0] and lg[1] < lg[2]
+    with pytest.raises(ValueError, match="axis must be one of"):
+        gw.loss_along_pose_axis(tgt, src[:, None], depth, K, T, "yaw", offs)
+    fig = gw.loss_landscape_figure(tgt, src[:, None], depth, K, T, axis="tx", span=0.2, beta=0.5, l_d=0.1, steps=5)
+    curves = fig.axes[0].get_lines()
+    np.testing.assert_allclose(curves[1].get_ydata() - curves[0].get_ydata(), 0.05, atol=1e-12)  # beta * L_d
+
+
+def test_tanh_depth_figure_maps_the_ends_of_tanh_to_the_depth_range():
+    t = torch.linspace(-1, 1, 40).reshape(1, 1, 4, 10)
+    fig = gw.tanh_depth_figure(t, min_depth=0.5, max_depth=50.0)
+    curve = fig.axes[0].get_lines()[0].get_ydata()
+    assert curve[0] == pytest.approx(50.0, rel=1e-6) and curve[-1] == pytest.approx(0.5, rel=1e-6)
+    assert any(ax.get_ylabel() == "depth [m]" for ax in fig.axes[1:])     # colour bar in metres
+    with pytest.raises(ValueError, match="min_depth < max_depth"):
+        gw.tanh_depth_figure(t, 5.0, 1.0)
+
+
+def test_training_curves_figure_and_live_training_with_a_fake_trainer():
+    class FakeCfg:
+        class train:
+            collapse_spread = 0.3
+
+    class FakeTrainer:
+        cfg = FakeCfg
+        step = 0
+        history = []
+
+        def fit(self, max_steps):
+            while self.step < max_steps:
+                self.step += 1
+                if self.step % 2 == 0:
+                    self.history.append({"step": self.step, "l_g": 1.0 / self.step, "depth_spread": 0.5})
+
+    tr = FakeTrainer()
+    figs = gw.live_training(tr, steps=7, every=3)
+    assert tr.step == 7 and len(figs) == 3                                 # chunks end at 3, 6, 7
+    l_g = figs[-1].axes[0].get_lines()[0]
+    np.testing.assert_allclose(l_g.get_xdata(), [2, 4, 6])
+    np.testing.assert_allclose(l_g.get_ydata(), [0.5, 0.25, 1 / 6])
+    with pytest.raises(ValueError, match="history is empty"):
+        gw.training_curves_figure([])
+
+
+def test_sequence_figure_draws_the_aligned_prediction():
+    gt = ev.constant_velocity_baseline(10)
+    gt[:, 0, 3] = np.linspace(0, 2, 10)
+    pred = gt.copy()
+    pred[:, :3, 3] *= 0.25                                                 # right shape, wrong scale
+    fig = gw.sequence_figure(gt, pred, align="scale", name="09")
+    lines = fig.axes[0].get_lines()
+    labels = [ln.get_label() for ln in lines]
+    ours = lines[labels.index("ours (scale)")]
+    np.testing.assert_allclose(ours.get_xdata(), gt[:, 0, 3], atol=1e-9)  # scale alignment recovers it
+    np.testing.assert_allclose(ours.get_ydata(), gt[:, 2, 3], atol=1e-9)
+    assert fig.axes[0].get_title() == "sequence 09"
