@@ -395,6 +395,14 @@ def test_ensure_mini_keeps_variants_apart(tmp_path, monkeypatch):
     assert syn.variant_root("hard") == tmp_path / "mini_hard"
     hard = syn.ensure_mini(workers=1, drives=(TINY,), variant="hard")
     assert hard == tmp_path / "mini_hard" and syn.read_manifest(hard)["variant"] == "hard"
+    # effects of another version are re-rendered; the clean dataset carries no effects version
+    manifest = syn.read_manifest(hard)
+    assert manifest["effects_version"] == syn.EFFECTS_VERSION
+    (hard / "MANIFEST.json").write_text(json.dumps(dict(manifest, effects_version=-1)))
+    syn.ensure_mini(workers=1, drives=(TINY,), variant="hard")
+    assert syn.read_manifest(hard)["effects_version"] == syn.EFFECTS_VERSION
+    clean = syn.ensure_mini(workers=1, drives=(TINY,))
+    assert clean == tmp_path / "mini" and "effects_version" not in syn.read_manifest(clean)
     # the same folder asked for with other switches is re-rendered with them
     root = syn.ensure_mini(hard, workers=1, drives=(TINY,), variant={"noise": True})
     assert syn.read_manifest(root)["effects"]["noise"] and not syn.read_manifest(root)["effects"]["specular"]

@@ -48,12 +48,15 @@ from .synthetic_scene import make_movers, make_scene, plan_drive, render_view
 __all__ = [
     "GENERATOR_VERSION", "DEFAULT_SEED", "IMAGE_HW", "MAX_DEPTH", "DriveSpec", "DRIVES", "DATE_CALIB",
     "intrinsics", "write_date_calib", "drive_scene", "render_drive", "render_mini", "ensure_mini", "read_manifest",
-    "lidar_scan", "Effects", "VARIANTS", "variant_root", "depth_frames", "DEPTH_TEST_STRIDE", "trajectory_stats",
+    "lidar_scan", "Effects", "EFFECTS_VERSION", "VARIANTS", "variant_root", "depth_frames", "DEPTH_TEST_STRIDE", "trajectory_stats",
     "exposure_gains", "vignetting", "add_sensor_noise",
 ]
 
 #: Bump whenever the rendered bytes change: ``ensure_mini`` re-renders folders of another version.
 GENERATOR_VERSION = "mini-4"
+#: Bump whenever what the harder variant's effects (:class:`Effects`) add changes; only folders rendered
+#: with some effect on are re-rendered then (the clean dataset does not depend on it).
+EFFECTS_VERSION = 2
 DEFAULT_SEED = 2019
 IMAGE_HW = (128, 416)  # the paper's training size
 MAX_DEPTH = 80.0  # ground-truth depth beyond this (and the sky) is written as 0 = no measurement
@@ -264,11 +267,11 @@ def _effects_rng(seed: int, spec: "DriveSpec", stream: int, frame: int | None = 
 
 
 def exposure_gains(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Per-frame gains ``(n,)`` of an auto-exposure: two slow sinusoids (periods 25-90 frames) plus a
-    step every ~40 frames that decays over ~6 frames (a shadow, the sun behind a building), in the
-    log domain; clipped to 0.7-1.4."""
+    """Per-frame gains ``(n,)`` of an auto-exposure, in the log domain: frame-to-frame flicker (std
+    0.025), two slow sinusoids (periods 25-90 frames) and a step every ~40 frames that decays over ~6
+    frames (a shadow, the sun behind a building); clipped to 0.7-1.4."""
     t = np.arange(n, dtype=np.float64)
-    g = np.zeros(n)
+    g = 0.025 * rng.standard_normal(n)
     for _ in range(2):
         g += rng.uniform(0.05, 0.1) * np.sin(2 * np.pi * t / rng.uniform(25, 90) + rng.uniform(0, 2 * np.pi))
     for start in np.nonzero(rng.random(n) < 1 / 40)[0]:
@@ -629,6 +632,7 @@ def render_mini(root: str | os.PathLike, seed: int = DEFAULT_SEED, workers: int 
         "seed": int(seed),
         "variant": effects.name,
         "effects": asdict(effects),
+        **({"effects_version": EFFECTS_VERSION} if effects.any else {}),
         "image_hw": list(IMAGE_HW),
         "frame_rate_hz": FRAME_RATE,
         "max_depth_m": MAX_DEPTH,
@@ -701,7 +705,8 @@ def read_manifest(root: str | os.PathLike) -> dict | None:
 def _is_current(root: Path, seed: int | None, effects: Effects = Effects()) -> bool:
     m = read_manifest(root)
     return (bool(m) and m.get("generator_version") == GENERATOR_VERSION and (seed is None or m.get("seed") == seed)
-            and m.get("effects") == asdict(effects))
+            and m.get("effects") == asdict(effects)
+            and (not effects.any or m.get("effects_version") == EFFECTS_VERSION))
 
 
 def variant_root(variant="clean") -> Path:
