@@ -19,8 +19,8 @@ The view synthesis of the paper, step by step (each step is a public function th
 3. :func:`project` -- ``p_s ~ K T_{t->s} (...)``, their position in the source view (eq. 2);
 4. :func:`bilinear_sample` -- the source intensity at ``p_s`` from its 4 neighbours (eq. 3).
 
-:func:`inverse_warp` is exactly these four calls, in this order: the teaching version, to be read
-beside the paper. :func:`inverse_warp_fused` computes the same warp faster (the matrix products fused so
+:func:`inverse_warp` is exactly these four steps, in this order (:func:`depth_to_points` builds the
+grid itself): the teaching version, to be read beside the paper. :func:`inverse_warp_fused` computes the same warp faster (the matrix products fused so
 that only one small ``(3 x 3)`` matrix and one 3-vector touch the ``H*W`` points, temporaries updated in
 place, per-size constants cached); training uses it. The two are tested equal.
 """
@@ -127,7 +127,7 @@ def pixel_grid(H: int, W: int, dtype: torch.dtype = torch.float32,
 
     Returns:
         ``(3, H, W)``: channel 0 is ``u`` (column index), channel 1 ``v`` (row index), channel 2 is 1.
-        A fresh tensor (the cached copy used inside :func:`inverse_warp` is never handed out).
+        A fresh tensor on every call.
 
     Example:
         >>> g = pixel_grid(2, 3)
