@@ -20,9 +20,10 @@ The view synthesis of the paper, step by step (each step is a public function th
 4. :func:`bilinear_sample` -- the source intensity at ``p_s`` from its 4 neighbours (eq. 3).
 
 :func:`inverse_warp` is exactly these four steps, in this order (:func:`depth_to_points` builds the
-grid itself): the teaching version, to be read beside the paper. :func:`inverse_warp_fused` computes the same warp faster (the matrix products fused so
-that only one small ``(3 x 3)`` matrix and one 3-vector touch the ``H*W`` points, temporaries updated in
-place, per-size constants cached); training uses it. The two are tested equal.
+grid itself): the teaching version, to be read beside the paper. :func:`inverse_warp_fused` computes
+the same warp faster (the matrix products fused so that only one small ``(3 x 3)`` matrix and one
+3-vector touch the ``H*W`` points, temporaries updated in place, per-size constants cached); training
+uses it. The two are tested equal.
 """
 from __future__ import annotations
 
