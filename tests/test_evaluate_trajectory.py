@@ -292,3 +292,25 @@ def test_kitti_odom_eval_examples(align, capsys):
             assert round(ours[k], digits) == pytest.approx(v, abs=0.51 * 10 ** -digits), k
         ran += 1
     assert ran, f"no result/*/<NN>.txt with a matching gt_poses/<NN>.txt under {KOE_DIR}"
+
+
+@pytest.mark.parametrize("align", ["scale", "7dof", "6dof", "none"])
+def test_matches_the_restated_tool_on_a_noisy_trajectory(curvy_gt, tmp_path, align):
+    """The same comparison as above on synthetic files (always runs): a drifting, noisy prediction of
+    another scale, as 12- and 13-column files."""
+    rng = np.random.default_rng(3)
+    steps = []
+    for k in range(N - 1):
+        T = step(0.02 * math.sin(k / 30) + rng.normal(0, 0.002), 0.7 + rng.normal(0, 0.02))
+        T[:3, 3] += rng.normal(0, 0.01, 3)
+        steps.append(T)
+    pred = chain(steps)
+    ev.write_kitti_trajectory(tmp_path / "gt.txt", curvy_gt)
+    ev.write_kitti_trajectory(tmp_path / "p12.txt", pred)
+    write_kitti13(tmp_path / "p13.txt", np.arange(N), pred)
+    ref = _reference_kitti_odom_eval(tmp_path / "gt.txt", tmp_path / "p12.txt", align)
+    assert ref["t_err"] > 1.0 and ref["r_err"] > 0.1  # a real error, not a trivial zero
+    for name in ("p12.txt", "p13.txt"):
+        ours = ev.evaluate_trajectory(tmp_path / "gt.txt", tmp_path / name, align=align)
+        for k in ref:
+            assert ours[k] == pytest.approx(ref[k], rel=1e-6, abs=1e-9), (name, k)
