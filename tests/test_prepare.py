@@ -420,3 +420,12 @@ def test_root_without_input_frames_is_an_error(tmp_path, capsys, dataset, expect
     assert code != 0
     err_lines = [ln for ln in capsys.readouterr().err.splitlines() if str(root) in ln]
     assert len(err_lines) == 1 and "no input frames" in err_lines[0]
+
+
+def test_only_test_sequences_is_an_error_not_an_empty_success(tmp_path):
+    root = tmp_path / "odometry"
+    _write_odometry(root, "09")
+    with pytest.raises(DataFormatError, match="excluded as test data.*09"):
+        prep.prepare_kitti_odometry(root, tmp_path / "out", "09", progress=False)
+    s = prep.prepare_kitti_odometry(root, tmp_path / "out", "09", include_test=True, progress=False)
+    assert s.written == ["09"]

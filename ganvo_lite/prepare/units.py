@@ -302,8 +302,11 @@ class PrepareRun:
         without the GIL). The first error stops the run; folders finished by then keep their markers.
         No unit at all is an error (nothing to prepare), naming the root and the expected layout."""
         if not units:
-            excluded = f" ({len(self.summary.excluded)} sequences excluded)" if self.summary.excluded else ""
-            raise self.no_input(excluded)
+            if self.summary.excluded:  # input exists, but all of it is test data (kept out of training)
+                names = ", ".join(sorted(self.summary.excluded))
+                raise DataFormatError(self.root, f"nothing left to prepare: every sequence found is excluded "
+                                                 f"as test data ({names})")
+            raise self.no_input()
         opt, summary, records = self.opt, self.summary, {}
 
         def account(unit, record, skipped):
