@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ganvo_lite.data import kitti
+from ganvo_lite.data import rotation as rot
 
 # Real values of the 2011_09_26 calibration (rounded as in the files), written by hand here.
 CAM_TO_CAM = """calib_time: 09-Jan-2012 13:57:47
@@ -274,3 +275,18 @@ def test_writers_produce_kitti_text(tmp_path):
     assert [float(v) for v in lines[2].split()[1:]] == [1, 2, 3] and lines[2].startswith("T:")
     kitti.write_velodyne(tmp_path / "v.bin", np.array([[1, 2, 3, 0.5]]))
     np.testing.assert_array_equal(np.fromfile(tmp_path / "v.bin", np.float32), [1, 2, 3, 0.5])
+
+
+def test_rotation_helpers_hand_cases():
+    q = math.pi / 2
+    x, y, z = np.eye(3)
+    np.testing.assert_allclose(rot.rz(q) @ x, y, atol=1e-15)    # right-hand rule: x -> y about z
+    np.testing.assert_allclose(rot.rx(q) @ y, z, atol=1e-15)    # y -> z about x
+    np.testing.assert_allclose(rot.ry(q) @ z, x, atol=1e-15)    # z -> x about y
+    r, p, w = 0.1, -0.2, 0.3
+    np.testing.assert_array_equal(rot.rpy_to_matrix(r, p, w), rot.rz(w) @ rot.ry(p) @ rot.rx(r))
+    T = rot.rt_to_matrix(rot.rz(w), (1.0, 2.0, 3.0))
+    assert T.shape == (4, 4) and T[2, 3] == 3.0 and (T[3] == [0, 0, 0, 1]).all()
+    # log_so3: rotation vector of Rz(0.3) is (0, 0, 0.3); of the identity 0
+    np.testing.assert_allclose(rot.log_so3(rot.rz(w)), [0, 0, w], atol=1e-12)
+    np.testing.assert_allclose(rot.log_so3(np.eye(3)), 0, atol=0)
