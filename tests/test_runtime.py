@@ -3,8 +3,8 @@
 Only ``bench`` applies it (issue 14: no process-wide setting where it was not measured to matter).
 The behaviour it exists for is checked directly, by counting minor page faults (not by timing): the
 benchmark's loop of ``inverse_warp_fused`` calls (the warp training uses; batch 4, 128x416) re-faults
-its multi-MB temporaries on every call under glibc's default thresholds (measured: ~1200 faults per
-call) and hardly at all once they are fixed (~20-60 per call).
+its multi-MB temporaries on every call under glibc's default thresholds in most processes (measured:
+1271-1424 faults per call) and hardly at all once they are fixed (0.03-60 per call).
 """
 import os
 import platform
@@ -46,6 +46,10 @@ def _probe(env_value: str) -> tuple[bool, float]:
 
 
 def test_tuning_is_applied_on_glibc_and_can_be_disabled(monkeypatch):
+    """Tuned, the warp loop does not re-fault its temporaries (measured 0.03-60 faults per call; ~1200 is
+    one call's working set). Untuned, a process falls into the re-faulting mode or not depending on its
+    heap layout (measured: 1271-1424 faults per call in most processes, 21 in one of five), so the untuned
+    probe cannot be required to fault: it is run to show the contrast and reported."""
     monkeypatch.setenv("GANVO_MALLOC_TUNING", "0")
     assert tune_cpu_allocator() is False
     tuned, tuned_faults = _probe("1")
@@ -53,9 +57,8 @@ def test_tuning_is_applied_on_glibc_and_can_be_disabled(monkeypatch):
     untuned, default_faults = _probe("0")
     assert untuned is False
     if GLIBC:
-        # 1 page = 4 KiB; one call's temporaries and outputs are ~1200 pages
-        assert default_faults > 600, default_faults
-        assert tuned_faults < default_faults / 5, (tuned_faults, default_faults)
+        assert tuned_faults < 150, (tuned_faults, default_faults)
+        print(f"minor page faults per warp call: tuned {tuned_faults:.1f}, glibc defaults {default_faults:.1f}")
 
 
 def test_only_bench_tunes_malloc(monkeypatch, tmp_path):

@@ -23,12 +23,16 @@ TINY = ["data.height=32", "data.width=96", "train.batch_size=2", "train.val_ever
 
 
 def tiny_config(root, **train) -> Config:
+    """The TINY run's config; also applies its one torch thread to this process, as the CLI would (a
+    Trainer sets no threads itself; 2 threads on a busy 2-core machine made these steps ~10x slower)."""
     from ganvo_lite.commands.train import apply_overrides
+    from ganvo_lite.runtime import configure_torch
 
     cfg = apply_overrides(Config.preset("mini"), TINY)
     cfg.data.root = str(root)
     for k, v in train.items():
         setattr(cfg.train, k, v)
+    configure_torch(cfg.train.threads)
     return cfg
 
 
@@ -208,6 +212,52 @@ def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, mini_root):
     assert [int(r.split(",")[0]) for r in rows] == list(range(1, steps + 1))
 
 
+class SignalAt(torch.utils.data.Dataset):
+    """Wraps a dataset; sends this process SIGINT while loading the ``at``-th item (``times`` signals)."""
+
+    def __init__(self, ds, at, times=1):
+        self.ds, self.at, self.times, self.calls = ds, at, times, 0
+
+    def __len__(self):
+        return len(self.ds)
+
+    def set_epoch(self, epoch):
+        self.ds.set_epoch(epoch)
+
+    def __getitem__(self, i):
+        self.calls += 1
+        if self.calls == self.at:
+            for _ in range(self.times):
+                os.kill(os.getpid(), signal.SIGINT)
+        return self.ds[i]
+
+
+def test_interrupt_in_process_stops_after_the_step_and_saves(tmp_path, mini_root):
+    """SIGINT while step 3's batch loads: step 3 completes, is saved, TrainingInterrupted (a
+    KeyboardInterrupt) says so; the previous SIGINT handler is back. Two SIGINTs: out at once."""
+    from ganvo_lite.errors import TrainingInterrupted
+    from ganvo_lite.training.data import build_train_set
+
+    cfg = tiny_config(mini_root, ckpt_every=100)
+    handler = signal.getsignal(signal.SIGINT)
+    trainer = Trainer(cfg, tmp_path / "a", train_set=SignalAt(build_train_set(cfg), at=2 * 2 + 1), val_sets={},
+                      quiet=True)
+    with pytest.raises(TrainingInterrupted) as stop:
+        trainer.fit(max_steps=10)
+    assert isinstance(stop.value, KeyboardInterrupt)
+    assert stop.value.step == trainer.step == 3 and stop.value.checkpoint == str(tmp_path / "a" / "checkpoint.pt")
+    assert load_checkpoint(tmp_path / "a" / "checkpoint.pt")["step"] == 3
+    assert signal.getsignal(signal.SIGINT) is handler
+
+    trainer = Trainer(cfg, tmp_path / "b", train_set=SignalAt(build_train_set(cfg), at=1, times=2), val_sets={},
+                      quiet=True)
+    with pytest.raises(KeyboardInterrupt) as stop:
+        trainer.fit(max_steps=10)
+    assert not isinstance(stop.value, TrainingInterrupted) and trainer.step == 0
+    assert not (tmp_path / "b" / "checkpoint.pt").exists()
+    assert signal.getsignal(signal.SIGINT) is handler
+
+
 def test_trainer_sets_no_global_torch_state(tmp_path):
     """Issue 14: constructing a Trainer leaves torch's threads and flush-denormal mode alone;
     runtime.configure_torch sets them (checked in a fresh process: both are process-wide)."""
@@ -379,7 +429,7 @@ def test_kitti_preset_trains_a_few_steps_and_evaluate_reads_it(tmp_path, mini_ro
     # one step: its log row has the losses before the update, evaluate below reads the weights after it
     run = tmp_path / "run"
     assert main(["train", "--preset", "kitti", "--data", str(mini_root), "--out", str(run), "--max-steps", "1",
-                 "--val-every", "0", "--log-every", "1", "--quiet"]) == 0
+                 "--val-every", "0", "--log-every", "1", "--threads", "1", "--quiet"]) == 0
     header, *rows = (run / "log.csv").read_text().splitlines()
     cols = header.split(",")
     assert len(rows) == 1

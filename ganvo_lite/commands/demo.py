@@ -26,8 +26,9 @@ from .train import resume_command
 #: (tests/test_learning.py) are 1000-step runs; eight measured runs reached abs_rel 0.19-0.24 there
 DEMO_STEPS = 1000
 #: below this many steps a run is not a result: depth starts constant and needs ~300-400 steps to spread
-#: (the collapse guard's warm-up, 400 in the mini preset); an 88-step run measured abs_rel 0.511, worse
-#: than the constant-depth baseline (0.488), while 600 steps gave 0.24
+#: (the collapse guard's warm-up, 400 in the mini preset). Measured held-out abs_rel (constant depth
+#: 0.49): 0.511 after an 88-step run (worse than constant); seed 0, 1 thread, miniature data mini-4:
+#: 0.293 at 500 steps, 0.217 at 1000
 MIN_STEPS_TO_LEARN = 500
 
 COLUMNS = {"ours": "ganvo_lite (ours)", "constant_depth": "constant depth (median)", "zero_motion": "zero motion",

@@ -163,6 +163,7 @@ class Trainer:
         self.history: list[dict] = []   # the log rows of this process (for notebooks)
         self._low_spread = 0
         self._interrupt_requested = False
+        self._saved_step = -1      # step of the last checkpoint this trainer wrote
 
     # ---------------------------------------------------------------- state
     @property
@@ -202,6 +203,7 @@ class Trainer:
     def save(self) -> Path | None:
         """Write ``checkpoint.pt`` (rank 0 only; every rank takes part in the buffer sync)."""
         state = self.state_dict()
+        self._saved_step = self.step
         if self.rank != 0:
             return None
         return save_checkpoint(self.checkpoint_path, state)
@@ -292,12 +294,13 @@ class Trainer:
                           persistent_workers=False)
 
     def _should_stop(self, start: float, max_minutes: float) -> bool:
-        stop = self._interrupt_requested or max_minutes > 0 and (time.perf_counter() - start) / 60 >= max_minutes
-        if self.distributed:  # rank 0's clock (and Ctrl-C) decides for everybody
-            flag = torch.tensor([1.0 if stop else 0.0], device=self.device if self.device.type == "cuda" else "cpu")
-            dist.broadcast(flag, 0)
-            stop = bool(flag.item())
-        return stop
+        out_of_time = max_minutes > 0 and (time.perf_counter() - start) / 60 >= max_minutes
+        if self.distributed:  # rank 0's clock and Ctrl-C decide for everybody
+            flags = torch.tensor([float(out_of_time), float(self._interrupt_requested)],
+                                 device=self.device if self.device.type == "cuda" else "cpu")
+            dist.broadcast(flags, 0)
+            out_of_time, self._interrupt_requested = bool(flags[0].item()), bool(flags[1].item())
+        return out_of_time or self._interrupt_requested
 
     def _check_collapse(self, row: dict) -> None:
         t = self.cfg.train
@@ -372,7 +375,9 @@ class Trainer:
             bar.close()
             if writer is not None:
                 writer.close()
-        if self._interrupt_requested:  # the loop saved this step's checkpoint; no final validation
+        if self._interrupt_requested:  # no final validation; the loop normally saved this step already
+            if self._saved_step != self.step:
+                self.save()
             raise TrainingInterrupted(self.step, self.checkpoint_path if self.rank == 0 else None)
         if self.val_sets and (not self.metrics or self.metrics.get("step") != self.step):
             self._run_validation(writer=None)
