@@ -272,26 +272,34 @@ def test_written_files_respect_the_umask(tmp_path, umask, mode):
 
 
 # ---------------------------------------------------------------- demo
-def test_demo_stopped_by_time_limit_is_not_presented_as_a_result(tmp_path, mini_root):
+def test_demo_stopped_by_time_limit_is_not_presented_as_a_result(tmp_path, mini_root, capsys, monkeypatch):
     """A tiny --minutes limit stops after the first step: the table must say it is not a result, the
-    progress bar counts to the requested steps, and metrics.json records it."""
-    from ganvo_lite.commands.demo import MIN_STEPS_TO_LEARN
+    progress bar counts to the requested steps, and metrics.json records it. (In-process, validating on
+    8 depth frames and sequence 09 only, to keep the test cheap; the demo itself uses everything.)"""
+    from ganvo_lite.commands import demo
 
-    env = {k: v for k, v in ENV.items() if k != "TQDM_DISABLE"}
+    def small_validation(args):
+        cfg = demo_config(args)
+        cfg.data.val_max_frames, cfg.data.pose_sequences = 8, ["09"]
+        return cfg
+
+    demo_config = demo.demo_config
+    monkeypatch.setattr(demo, "demo_config", small_validation)
+    monkeypatch.delenv("TQDM_DISABLE", raising=False)
     out = tmp_path / "demo"
-    proc = subprocess.run([sys.executable, "-m", "ganvo_lite", "demo", "--data", str(mini_root), "--out", str(out),
-                           "--steps", "600", "--minutes", "0.0001", "--threads", "1"],
-                          cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "/600" in proc.stderr                # the bar's total is the step budget
+    assert main(["demo", "--data", str(mini_root), "--out", str(out), "--steps", "600", "--minutes", "0.0001",
+                 "--threads", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "/600" in captured.err                 # the bar's total is the step budget
     report = json.loads((out / "metrics.json").read_text())
-    assert report["result"] is False and 1 <= report["steps"] < MIN_STEPS_TO_LEARN
-    table = proc.stdout.split("held-out", 1)[1]
+    assert report["result"] is False and 1 <= report["steps"] < demo.MIN_STEPS_TO_LEARN
+    table = captured.out.split("held-out", 1)[1]
     assert "NOT A RESULT" in table and "--minutes" in table and f"{report['steps']} of 600 steps" in table
     ours_rows = [ln for ln in table.splitlines() if ln.startswith("abs_rel")]
     assert ours_rows and ours_rows[0].split()[1] == "n/a"    # our column has no numbers
-    assert "Garg crop" in proc.stdout and "Eigen crop" not in proc.stdout
-    # every pose metric validate() returned is a row of the table
+    assert "Garg crop" in captured.out and "Eigen crop" not in captured.out
+    # every metric validate() returned (depth and pose, whatever they are) is a row of the table
+    assert any(k.startswith("ate") for k in report["ours"]) and "abs_rel" in report["ours"]
     for key in report["ours"]:
         assert any(ln.split()[:1] == [key] for ln in table.splitlines()), key
     assert (out / "depth.png").is_file() and (out / "trajectory.png").is_file()
