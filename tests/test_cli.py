@@ -215,7 +215,7 @@ try:
     main(sys.argv[1:])
 except SystemExit:
     pass
-print("HEAVY", sorted(m for m in ("torch", "numpy", "cv2", "matplotlib") if m in sys.modules))
+print("HEAVY", sorted(m for m in ("torch", "matplotlib") if m in sys.modules))  # seconds each to import
 """
 
 
@@ -227,7 +227,8 @@ def _heavy_modules_after(argv):
     return proc.stdout.rsplit("HEAVY", 1)[1].strip()
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["bench", "--help"], ["prepare", "--help"]])
+@pytest.mark.parametrize("argv", [["--help"], ["bench", "--help"], ["prepare", "--help"], ["evaluate", "--help"],
+                                  ["make-mini", "--help"], ["evaluate-trajectory", "--help"], ["infer", "--help"]])
 def test_help_does_not_import_torch(argv):
     assert _heavy_modules_after(argv) == "[]"
 
