@@ -46,15 +46,26 @@ COURSE_RC = {"figure.dpi": FIG_DPI, "savefig.dpi": FIG_DPI, "font.size": 10, "ax
              "image.cmap": DEPTH_CMAP, "figure.autolayout": False}
 
 
+JPEG_QUALITY = 88  #: inline figures as JPEG: 3-5x smaller than PNG for the photo-like panels of the course
+
+
 def use_course_style() -> None:
     """Set the course's figure style on pyplot (resolution, fonts, default image colour map).
 
     Called once in every notebook's set-up cell; figures made with :class:`matplotlib.figure.Figure`
-    by this module use :data:`FIG_DPI` themselves.
+    by this module use :data:`FIG_DPI` themselves. Inside IPython the inline figures are stored as JPEG
+    (:data:`JPEG_QUALITY`) so the committed notebooks stay small; nbval does not compare images.
     """
     import matplotlib.pyplot as plt  # pyplot only where a notebook asks for its global style
 
     plt.rcParams.update(COURSE_RC)
+    try:  # IPython and matplotlib-inline come with Jupyter; outside a kernel there is nothing to set
+        from IPython import get_ipython
+        from matplotlib_inline.backend_inline import set_matplotlib_formats
+    except ImportError:
+        return
+    if get_ipython() is not None:
+        set_matplotlib_formats("jpeg", pil_kwargs={"quality": JPEG_QUALITY})
 
 
 def _np(x, name: str) -> np.ndarray:
