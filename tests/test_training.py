@@ -175,7 +175,7 @@ def test_resume_after_sigkill_is_exact(tmp_path, mini_root):
 
 
 # ---------------------------------------------------------------- Ctrl-C (CLI)
-def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, mini_root):
+def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, mini_root, capsys):
     """Issue 13: SIGINT after the first log row (the periodic checkpoint interval is far away) stops after
     a whole step, saves it, prints the exact --resume command and exits 130; that command finishes the run."""
     import shlex
@@ -203,10 +203,11 @@ def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, mini_root):
     assert len(resume) == 1, stdout
     argv = shlex.split(resume[0])
     assert argv[1:3] == ["-m", "ganvo_lite"] and argv[-1] == "--resume" and argv[3:-1] == cmd[3:]
-    done = subprocess.run([sys.executable, *argv[1:]], env=env, cwd=REPO, capture_output=True, text=True,
-                          timeout=120)
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert f"resumed from {run / 'checkpoint.pt'} at step {stopped_at}" in done.stdout
+    # the printed command, run in this process (its argv after `python -m ganvo_lite`; saves a start-up)
+    from ganvo_lite.__main__ import main
+
+    assert main(argv[3:]) == 0
+    assert f"resumed from {run / 'checkpoint.pt'} at step {stopped_at}" in capsys.readouterr().out
     assert load_checkpoint(run / "checkpoint.pt")["step"] == steps
     rows = (run / "log.csv").read_text().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in rows] == list(range(1, steps + 1))
