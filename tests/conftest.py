@@ -2,12 +2,15 @@
 import pytest
 import torch
 
+from ganvo_lite.runtime import configure_torch
+
 
 @pytest.fixture(autouse=True)
 def _deterministic_torch():
-    """Each test starts from the same RNG state and 2 CPU threads (the course machines)."""
+    """Each test starts from the same RNG state, 2 CPU threads (the course machines) and subnormal floats
+    flushed to zero, as the command line runs (``runtime.configure_torch``: GAN steps ~10x faster)."""
     torch.manual_seed(0)
-    torch.set_num_threads(2)
+    configure_torch(threads=2, flush_denormal=True)
     yield
 
 
