@@ -16,6 +16,7 @@ seed   abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  heading drift 09 / 10
 0      0.226    0.923     0.672      0.042                 29 / 11
 1      0.234    0.733     0.503      0.084                 30 / 14
 2      0.206    0.918     0.671      0.069                 9 / 10
+3      0.217    0.884     0.523      0.048                 28 / 18
 =====  =======  ========  =========  ====================  ========================
 
 (constant depth abs_rel 0.489; straight constant-speed ATE 0.039; untrained pose net ATE 1.27-1.32;
@@ -44,7 +45,7 @@ STEPS = 1000
 
 YAW_CORR_MIN = 0.7      #: pooled per-frame yaw correlation (measured 0.73-0.92; issue 11 asks 0.8)
 YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.50-0.67; one output scale: 0.04-0.30)
-ATE_PRIOR_MAX = 2.5     #: 5-frame ATE / straight constant-speed prior's (measured 1.1-2.1; issue 11 asks < 1)
+ATE_PRIOR_MAX = 2.5     #: 5-frame ATE / straight constant-speed prior's (measured 1.07-2.14; issue 11 asks < 1)
 
 
 def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
