@@ -20,7 +20,8 @@ the model's own depth is 0.057 for the true pose (translation scaled to the mode
 its own: the loss prefers the right rotation; the parameterisation steers away from it. A larger
 ``pose_rot_scale`` than ``pose_scale`` makes rotation the cheaper explanation. The mini preset uses 0.1
 against 0.01 (1000 steps, held-out 09/10 of the mini-4 data, seeds 0/1/2): yaw-spread ratio 0.67/0.50/0.67
-and pooled yaw correlation 0.92/0.73/0.92, against 0.23 and 0.83 for one scale 0.01 (seed 0, same code);
+and pooled yaw correlation 0.92/0.73/0.92, against 0.23/0.47 and 0.83/0.94 for one scale 0.01 (seeds
+0/1, same code) -- the distributions overlap, the mean ratio rises from 0.35 to 0.62;
 on the training drives the yaw slope rises from 0.16 to 0.66 and the ``tx``-yaw correlation falls from
 0.85 to 0.69 (seed 0). Larger ratios (0.3, or 0.1/1.0) were worse in one seed each.
 
