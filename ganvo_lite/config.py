@@ -137,16 +137,26 @@ class Config:
             cfg.train.collapse_warmup = 400   # depth starts constant (spread ~0) and spreads within ~300 steps
             cfg.train.collapse_patience = 4   # 4 rows x 25 steps below the threshold
             cfg.train.threads = 2             # the course machines have 2 cores
-            # The adversarial term is OFF in this CPU preset: measured on the miniature data at 1000 steps
-            # (notebook 05, ablation), held-out abs_rel was 0.190 without it, 0.202 with beta x0.02 and
-            # 0.230 with beta x0.1 (both from step 300), and with the paper's full beta from step 0 depth
-            # degraded (0.74 -> 2.1 over steps 250-500). The GANVO objective is one switch away:
-            # --set loss.gan=true uses the values below (the best measured GAN variant).
-            cfg.loss.gan = False
+            # The adversarial term is ON (issue 12), in its measured-best CLI form: D sees out-of-view pixels
+            # masked (not filled with the target), beta = 0.02 x the running E[L_g]/E[L_d], from step 300.
+            # Measured at 1000 steps, 1 thread, same code, GAN off vs this, held-out abs_rel: seed 0 0.277 vs
+            # 0.294, seed 1 0.204 vs 0.206 (mean +0.010, inside the seed spread, not better); D conditioned
+            # on the source: 0.293 (seed 0); D at half resolution, every 2nd step: 0.315 (seed 0); the
+            # paper's literal form (frozen beta = 0.165 after 100 measuring steps, from step 0): 0.93 at
+            # step 500 against 0.35 without the GAN. --no-gan gives the plain L_g baseline.
+            cfg.loss.gan = True
+            cfg.loss.disc_input = "masked"
             cfg.loss.beta_scale = 0.02
             cfg.loss.gan_start_step = 300
             cfg.loss.smoothness_weight = 1e-3  # edge-aware smoothness: 0.24 vs 0.28 abs_rel at 600 steps
             cfg.data.cache_frames = True      # the whole miniature dataset fits in memory
+        if name == "kitti":
+            # D's cost (issue 12.5): side by side in one process (batch 4, 128x416, 1 thread, machine load ~9),
+            # a step with the paper's full-resolution D took 5.1 s against 1.0 s without the GAN; D on the
+            # image average-pooled by 2 and updated every 2nd step: 1.7 s (1.7x). Its effect on learning is
+            # measured only at 64x208 (mini, 1 seed); the 300-step 128x416 run was not afforded this round.
+            cfg.loss.disc_downsample = 2
+            cfg.loss.disc_every = 2
         return cfg
 
     # --- plain-python round trip (what checkpoints store) ---

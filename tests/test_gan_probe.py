@@ -21,6 +21,7 @@ def _batch():
 
 def test_probe_candidates_and_judgements():
     cfg = Config.preset("mini")
+    cfg.loss.disc_input, cfg.loss.disc_condition = "filled", "none"   # the paper's D: judges images as they are
     set_seed(0)
     models = build_models(cfg.model)
     disc = models["disc"].eval()

@@ -31,6 +31,8 @@ def _cfg(**loss) -> Config:
     cfg.loss.gan = True
     cfg.loss.gan_start_step = 0
     cfg.loss.beta_scale = 1.0
+    cfg.loss.disc_input, cfg.loss.disc_condition = "filled", "none"   # the paper's D unless a test says otherwise
+    cfg.loss.disc_downsample = cfg.loss.disc_every = 1
     for k, v in loss.items():
         setattr(cfg.loss, k, v)
     return cfg
