@@ -20,9 +20,10 @@ seed   abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  heading drift 09 / 10
 =====  =======  ========  =========  ====================  ========================
 
 (constant depth abs_rel 0.489; straight constant-speed ATE 0.039; untrained pose net ATE 1.27-1.32.
-One output scale 0.01 for translation and rotation, the old preset, same measurement: seeds 0 / 1 yaw
-ratio 0.23 / 0.47, yaw corr 0.83 / 0.94, ATE 0.084 / 0.090; the committed model of the old preset 0.30,
-0.88, 0.083.)
+One output scale 0.01 for translation and rotation, the old preset, same measurement: seeds 0 / 1 / 2
+yaw ratio 0.23 / 0.47 / 0.34, yaw corr 0.83 / 0.94 / 0.85, ATE 0.084 / 0.090 / 0.088; the committed model
+of the old preset 0.30, 0.88, 0.083.) This test itself, run once through pytest (seed 0, 2026-12-16,
+11 min on the loaded shared machine): abs_rel 0.218, yaw corr 0.910, yaw ratio 0.629, ATE 0.0426.
 Issue 11 asks for a yaw correlation >= 0.8 and an ATE below the constant-speed prior: seed 1 (0.733) and
 every seed's ATE (the prior is very good on the long straight stretches; the nets beat it on turns,
 0.057 vs 0.107 on 09 for seed 0, and lose on straights, 0.035 vs 0.020) miss them, so this test asserts
@@ -31,8 +32,8 @@ what every run met instead:
 * depth abs_rel (Eigen crop, cap 80 m, median-scaled) <= 0.25 (issue 5's absolute bound) and <= 0.52x
   the constant-median-depth baseline; no depth collapse (held-out log-depth spread above the threshold);
 * pose: pooled per-frame yaw correlation >= 0.7; yaw-spread ratio (predicted / true) >= 0.45 (turns
-  at least about half their true size; the one-scale net's seed 0 and the committed model fail it, its
-  seed 1 passes: the two distributions overlap);
+  at least about half their true size; the one-scale net's seeds 0 and 2 and the committed model fail it,
+  its seed 1 passes: the two distributions overlap);
   5-frame ATE (3-frame windows chained) at most half that of the untrained net and at most 2.5x the
   straight constant-speed prior.
 """
