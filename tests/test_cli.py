@@ -233,9 +233,6 @@ def test_help_does_not_import_torch(argv):
     assert _heavy_modules_after(argv) == "[]"
 
 
-@pytest.mark.xfail(strict=True, reason="ganvo_lite.models/__init__ imports torch eagerly, and ganvo_lite.config "
-                                       "imports ModelConfig from ganvo_lite.models.config; passes (and this "
-                                       "marker must go) once models/__init__ loads its networks lazily")
 @pytest.mark.parametrize("argv", [["train", "--help"], ["demo", "--help"]])
 def test_help_of_training_commands_does_not_import_torch(argv):
     assert _heavy_modules_after(argv) == "[]"

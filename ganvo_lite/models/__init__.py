@@ -22,19 +22,33 @@ and rotation (``pose_scale``, ``pose_rot_scale``; why: :mod:`ganvo_lite.models.p
 """
 from __future__ import annotations
 
-from torch import nn
+import importlib
 
 from .config import PRESETS, ModelConfig
-from .depth import DepthNet, Encoder, Generator, disparity_to_depth, tanh_to_disparity
-from .discriminator import Discriminator
-from .pose import PoseRegressor
 
 __all__ = ["PRESETS", "ModelConfig", "DepthNet", "Encoder", "Generator", "Discriminator", "PoseRegressor",
            "build_models", "count_parameters", "tanh_to_disparity", "disparity_to_depth"]
 
+#: public name -> submodule that defines it. The networks are imported on first use (PEP 562) because
+#: ``ganvo_lite.config`` imports :class:`ModelConfig` from this package, and the command line builds its
+#: ``--help`` from the config: importing torch there would make ``train --help`` take seconds.
+_LAZY = {"DepthNet": "depth", "Encoder": "depth", "Generator": "depth", "disparity_to_depth": "depth",
+         "tanh_to_disparity": "depth", "Discriminator": "discriminator", "PoseRegressor": "pose"}
 
-def build_models(cfg: ModelConfig | str) -> dict[str, nn.Module]:
-    """``dict(depth=DepthNet, disc=Discriminator, pose=PoseRegressor)`` for a config or a preset name."""
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def build_models(cfg: ModelConfig | str) -> dict:
+    """``dict(depth=DepthNet, disc=Discriminator, pose=PoseRegressor)`` (``torch.nn.Module`` each) for a
+    config or a preset name."""
+    from .depth import DepthNet  # noqa: PLC0415  (lazy: see _LAZY)
+    from .discriminator import Discriminator  # noqa: PLC0415
+    from .pose import PoseRegressor  # noqa: PLC0415
+
     if isinstance(cfg, str):
         cfg = ModelConfig.preset(cfg)
     if not isinstance(cfg, ModelConfig):
@@ -42,6 +56,6 @@ def build_models(cfg: ModelConfig | str) -> dict[str, nn.Module]:
     return {"depth": DepthNet(cfg), "disc": Discriminator(cfg), "pose": PoseRegressor(cfg)}
 
 
-def count_parameters(module: nn.Module) -> int:
-    """Number of trainable parameters of ``module``."""
+def count_parameters(module) -> int:
+    """Number of trainable parameters of a ``torch.nn.Module``."""
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
