@@ -6,28 +6,30 @@ on an idle 2-core machine.
 
 What this preset reaches is a distribution, not a number: training is chaotic, so a different seed, thread
 count or floating-point rounding anywhere (e.g. another helper's equivalent rewrite of the warp) lands
-elsewhere. Measured with this preset (pose_rot_scale 0.1, issue 11) on the miniature dataset mini-4
-(09/10 = 820/760-frame routes; training drives unchanged), 1000 steps, 1 thread, ``python -m ganvo_lite
-train --preset mini --max-steps 1000 --set train.threads=1 --set train.seed=S`` (2026-12-16):
+elsewhere. Measured with this preset on the miniature dataset mini-4 (09/10 = 820/760-frame routes;
+training drives unchanged), 1000 steps, 1 thread, ``python -m ganvo_lite train --preset mini --max-steps
+1000 --set train.threads=1 --set train.seed=S`` (2026-12-16). The preset now trains with the GAN term on
+(masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12) and separate pose output scales
+(rotation 0.1, translation 0.01; issue 11):
 
 =====  =======  ========  =========  ====================  ========================
 seed   abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  heading drift 09 / 10 (%)
 =====  =======  ========  =========  ====================  ========================
-0      0.226    0.923     0.672      0.042                 29 / 11
-1      0.234    0.733     0.503      0.084                 30 / 14
-2      0.206    0.918     0.671      0.069                 9 / 10
-3      0.217    0.884     0.523      0.048                 28 / 18
+0      0.237    0.876     0.647      0.045                 25 / 19
+1      0.234    0.820     0.487      0.069                 23 / 14
+2      0.211    0.867     0.613      0.072                 19 / 9
+3      0.220    0.874     0.546      0.045                 28 / 19
 =====  =======  ========  =========  ====================  ========================
 
 (constant depth abs_rel 0.489; straight constant-speed ATE 0.039; untrained pose net ATE 1.27-1.32.
-One output scale 0.01 for translation and rotation, the old preset, same measurement: seeds 0 / 1 / 2
-yaw ratio 0.23 / 0.47 / 0.34, yaw corr 0.83 / 0.94 / 0.85, ATE 0.084 / 0.090 / 0.088; the committed model
-of the old preset 0.30, 0.88, 0.083.) This test itself, run once through pytest (seed 0, 2026-12-16,
-11 min on the loaded shared machine): abs_rel 0.218, yaw corr 0.910, yaw ratio 0.629, ATE 0.0426.
-Issue 11 asks for a yaw correlation >= 0.8 and an ATE below the constant-speed prior: seed 1 (0.733) and
-every seed's ATE (the prior is very good on the long straight stretches; the nets beat it on turns,
-0.057 vs 0.107 on 09 for seed 0, and lose on straights, 0.035 vs 0.020) miss them, so this test asserts
-what every run met instead:
+The same preset with the GAN off, seeds 0-3: abs_rel 0.226 / 0.234 / 0.206 / 0.217, yaw corr 0.923 /
+0.733 / 0.918 / 0.884, yaw ratio 0.672 / 0.503 / 0.671 / 0.523, ATE 0.042 / 0.084 / 0.069 / 0.048.
+One output scale 0.01 for translation and rotation (the old preset, GAN off): seeds 0 / 1 / 2 yaw ratio
+0.23 / 0.47 / 0.34, yaw corr 0.83 / 0.94 / 0.85, ATE 0.084 / 0.090 / 0.088.)
+Issue 11 asks for a yaw correlation >= 0.8 and an ATE below the constant-speed prior: every seed's ATE
+misses the second (the prior is very good on the long straight stretches; the nets beat it on turns,
+0.057 vs 0.107 on 09 for a GAN-off seed 0, and lose on straights, 0.035 vs 0.020), and the GAN-off seed 1
+(0.733) the first, so this test asserts what every run met instead:
 
 * depth abs_rel (Eigen crop, cap 80 m, median-scaled) <= 0.25 (issue 5's absolute bound) and <= 0.52x
   the constant-median-depth baseline; no depth collapse (held-out log-depth spread above the threshold);
@@ -40,6 +42,7 @@ what every run met instead:
 import math
 
 from ganvo_lite.config import Config
+from ganvo_lite.runtime import configure_torch
 from ganvo_lite.training import Trainer
 from ganvo_lite.training.data import build_val_sets
 from ganvo_lite.training.validation import baselines, validate
@@ -47,8 +50,8 @@ from ganvo_lite.training.validation import baselines, validate
 #: optimiser steps of the test run (mini preset, 64x208, batch 4): ~0.21 s each on 1 thread
 STEPS = 1000
 
-YAW_CORR_MIN = 0.7      #: pooled per-frame yaw correlation (measured 0.73-0.92; issue 11 asks 0.8)
-YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.50-0.67; one output scale: 0.23-0.47)
+YAW_CORR_MIN = 0.7      #: pooled per-frame yaw correlation (measured 0.82-0.88 GAN on, 0.73-0.92 off; issue 11 asks 0.8)
+YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.49-0.67; one output scale: 0.23-0.47)
 ATE_PRIOR_MAX = 2.5     #: 5-frame ATE / straight constant-speed prior's (measured 1.07-2.14; issue 11 asks < 1)
 
 
@@ -58,6 +61,7 @@ def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
     cfg.train.threads = 1          # pinned: see the module docstring
     cfg.train.val_every = 0        # validate once, at the end of fit()
     cfg.train.ckpt_every = STEPS
+    configure_torch(cfg.train.threads)   # as `train` does: the Trainer sets no process-wide state
     val_sets = build_val_sets(cfg)
     trainer = Trainer(cfg, tmp_path, val_sets=val_sets, quiet=True)
     untrained = validate(trainer.models, val_sets, cfg, trainer.device)
