@@ -192,6 +192,11 @@ def depth_image(ax, depth, vmax: float | None = None, title: str | None = None, 
     cm = colormaps[DEPTH_CMAP].with_extremes(bad="white")
     data = np.ma.masked_where(~valid, d) if mask_invalid else d
     im = ax.imshow(data, cmap=cm, vmin=0.0, vmax=vmax, interpolation="nearest")
+    return _panel_with_colorbar(ax, im, label, title)
+
+
+def _panel_with_colorbar(ax, im, label: str, title: str | None):
+    """The common finish of a map panel: a colour bar labelled ``label``, no ticks, the title."""
     ax.figure.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label=label)
     ax.set_xticks([])
     ax.set_yticks([])
@@ -208,12 +213,7 @@ def error_image(ax, err, vmax: float = 0.3, title: str | None = None, label: str
     e = _depth2d(err, "err")
     cm = colormaps[ERROR_CMAP].with_extremes(bad="white")
     im = ax.imshow(np.ma.masked_invalid(e), cmap=cm, norm=Normalize(0.0, vmax), interpolation="nearest")
-    ax.figure.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label=label)
-    ax.set_xticks([])
-    ax.set_yticks([])
-    if title:
-        ax.set_title(title)
-    return im
+    return _panel_with_colorbar(ax, im, label, title)
 
 
 def depth_grid(images: Sequence, pred_depths: Sequence, gt_depths: Sequence | None = None,
