@@ -40,6 +40,7 @@ def _load_average() -> list[float] | None:
 
 def machine_info() -> dict:
     """What the timings depend on, without the host name: CPUs, torch build and threads, platform."""
+    # imported on use, not at the top: building --help must not load torch / the library
     import torch
 
     try:
@@ -52,6 +53,7 @@ def machine_info() -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported on use, not at the top: building --help must not load torch / the library
     import torch
 
     from ..benchmarks import BenchContext, format_table

@@ -89,6 +89,7 @@ def results_table(ours: dict, base: dict, not_a_result: str | None = None) -> st
 
 def write_figures(models, val_sets, cfg, out: Path, device) -> list[Path]:
     """``depth.png`` (4 held-out frames) and ``trajectory.png`` (sequence 09, 5-frame snippets chained)."""
+    # imported on use, not at the top: building --help must not load torch / the library
     import numpy as np
 
     from .. import evaluation as ev
@@ -116,6 +117,7 @@ def write_figures(models, val_sets, cfg, out: Path, device) -> list[Path]:
 def _ensure_mini(quiet: bool) -> Path:
     """The miniature dataset, rendered first if needed, with a progress bar (frames rendered, ETA) on
     stderr while it renders (about half a minute on 2 idle cores, several on a busy machine)."""
+    # imported on use, not at the top: building --help must not load torch / the library
     from ..data.synthetic import ensure_mini
 
     return ensure_mini(progress=not quiet)
@@ -134,6 +136,7 @@ def demo_config(args: argparse.Namespace) -> Config:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported on use, not at the top: building --help must not load torch / the library
     from ..errors import CheckpointError, TrainingInterrupted
     from ..fileio import atomic_write
     from ..runtime import configure_torch

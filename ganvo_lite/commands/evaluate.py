@@ -57,6 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _device(name: str) -> torch.device:
+    # imported on use, not at the top: building --help must not load torch / the library
     import torch
 
     if name == "auto":
@@ -77,6 +78,7 @@ def _save_figure(fig, path: Path) -> None:
 
 def _gt_depth(drive, frame: str, source: str) -> np.ndarray:
     """Ground truth of one split frame (see ``--gt``)."""
+    # imported on use, not at the top: building --help must not load torch / the library
     from ..data.kitti import read_depth_png, read_velodyne, velodyne_to_depth
     from ..errors import DataFormatError
 
@@ -89,6 +91,7 @@ def _gt_depth(drive, frame: str, source: str) -> np.ndarray:
 
 
 def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
+    # imported on use, not at the top: building --help must not load torch / the library
     import numpy as np
 
     from .. import evaluation as ev
@@ -137,6 +140,7 @@ def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device)
     }
     _write_json(out / "depth_results.json", result)
     if not args.no_figures:
+        # imported on use, not at the top: building --help must not load torch / the library
         from ..viz import depth_grid
 
         pick = np.linspace(0, len(ds) - 1, min(3, len(ds))).round().astype(int)
@@ -147,6 +151,7 @@ def evaluate_depth_task(models, cfg, args, root: Path | None, out: Path, device)
 
 
 def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) -> dict:
+    # imported on use, not at the top: building --help must not load torch / the library
     import numpy as np
 
     from .. import evaluation as ev
@@ -206,6 +211,7 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
         table["constant speed, straight (baseline)"][seq.name] = ate_cv
         table["zero motion (baseline)"][seq.name] = ate_zero
         if not args.no_figures:
+            # imported on use, not at the top: building --help must not load torch / the library
             from ..viz import plot_trajectories
 
             cv = ev.align_trajectory(gt, ev.constant_velocity_baseline(M), "scale")
@@ -247,6 +253,7 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported on use, not at the top: building --help must not load torch / the library
     from .. import evaluation as ev
     from ..training import load_models
 
@@ -260,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
     if args.data is not None:
         root = Path(args.data)
     elif needs_root:  # the miniature dataset; real KITTI users pass --split/--raw-root/--odometry-root
+        # imported on use, not at the top: building --help must not load torch / the library
         from ..data.synthetic import ensure_mini
 
         root = Path(ensure_mini())

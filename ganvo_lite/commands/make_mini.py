@@ -39,6 +39,7 @@ def _effect_list(text: str) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported on use, not at the top: building --help must not load torch / the library
     from ..data import synthetic
 
     start = time.perf_counter()

@@ -69,6 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported on use, not at the top: building --help must not load torch / the library
     from .. import prepare as prep
     from ..fileio import atomic_write
 

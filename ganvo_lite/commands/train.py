@@ -112,6 +112,7 @@ def resume_command(argv: list[str] | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported on use, not at the top: building --help must not load torch / the library
     from ..errors import TrainingInterrupted
     from ..runtime import configure_torch
     from ..training import Trainer

@@ -30,9 +30,13 @@ import hashlib
 import json
 import math
 import os
+import selectors
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
+import traceback
 import uuid
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -443,10 +447,7 @@ def _worker_loop() -> None:
     re-import the caller's script (spawn does, which breaks scripts without a ``__main__`` guard) and
     never inherit a forked copy of a process that runs torch threads.
     """
-    import sys
-    import traceback
-
-    import cv2
+    import cv2  # only the worker processes write PNGs; the parent need not load OpenCV
 
     cv2.setNumThreads(1)  # the worker processes provide the parallelism
     results = os.fdopen(os.dup(sys.stdout.fileno()), "w")
@@ -471,9 +472,6 @@ def _render_in_workers(root: Path, tasks, seed: int, workers: int, verbose: bool
     """Render ``tasks`` (DriveSpecs, longest first) in ``workers`` subprocesses -> {name: result}.
 
     ``on_frame``: called (no arguments) whenever a worker reports a rendered frame."""
-    import selectors
-    import subprocess
-    import sys
 
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     package_parent = str(Path(__file__).resolve().parents[2])
@@ -658,7 +656,7 @@ def render_mini(root: str | os.PathLike, seed: int = DEFAULT_SEED, workers: int 
 
 def _say(text: str) -> None:
     """A verbose line; through tqdm.write so that it does not tear a progress bar on the same terminal."""
-    try:
+    try:  # tqdm only where a bar or a verbose line is shown
         from tqdm import tqdm
     except ImportError:  # pragma: no cover - tqdm is a dependency
         print(text, flush=True)
@@ -670,8 +668,6 @@ def _progress_reporter(progress, total: int):
     """``(on_frame, close)`` for ``progress`` (see :func:`ensure_mini`) and ``total`` frames.
 
     ``on_frame()`` is called once per rendered frame (``None``: no reporting at all)."""
-    import sys
-
     if progress is None:
         progress = bool(getattr(sys.stderr, "isatty", lambda: False)())
     if callable(progress):
@@ -684,7 +680,7 @@ def _progress_reporter(progress, total: int):
         return call, lambda: None
     if not progress:
         return None, lambda: None
-    from tqdm import tqdm
+    from tqdm import tqdm  # only when a bar is shown
 
     # TQDM_DISABLE is read here, not only when tqdm is imported, so that it can be changed at run time
     disable = os.environ.get("TQDM_DISABLE", "") not in ("", "0", "false", "False")
@@ -741,7 +737,7 @@ def _render_lock(root: Path):
     workers, notebooks) wait for one render instead of each rendering a copy. Released automatically if
     the holder dies. Where ``fcntl`` is missing (Windows) there is no lock; the atomic ``os.replace``
     still keeps the folder consistent and the loser of a race discards its copy."""
-    try:
+    try:  # POSIX only (there is no lock on Windows, see above)
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
         yield

@@ -28,6 +28,7 @@ import torch
 from ..config import Config
 from ..errors import CheckpointError
 from ..fileio import atomic_write
+from ..models import build_models
 
 FORMAT = "ganvo_lite.checkpoint/1"
 
@@ -98,7 +99,6 @@ def load_models(path: str | os.PathLike, device: str | torch.device = "cpu", exp
     model config and preset must match it too; any mismatch raises :class:`CheckpointError` naming the
     file and the first difference. Models come back in ``eval()`` mode on ``device``.
     """
-    from ..models import build_models
 
     state = load_checkpoint(path)
     try:
