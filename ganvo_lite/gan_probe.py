@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from . import losses, set_seed
 from .config import Config
 from .data.dataset import SnippetDataset
-from .geometry import inverse_warp
+from .geometry import inverse_warp, invert_pose
 from .models import build_models
 from .models.discriminator import build_discriminator
 from .training.step import discriminator_inputs, forward_snippet, split_snippet
@@ -85,7 +85,7 @@ def candidate_reconstructions(batch: dict, trained: dict, untrained: dict, cfg: 
     cands = {}
     # ground truth: T_tgt_to_src = inv(T_w_src) @ T_w_tgt
     poses, K = batch["poses"], batch["K"]
-    gt = [inverse_warp(src, batch["depth"], torch.linalg.inv(poses[:, i]) @ poses[:, c], K)
+    gt = [inverse_warp(src, batch["depth"], invert_pose(poses[:, i]) @ poses[:, c], K)
           for src, i in zip(sources, src_ids)]
     cands["ground_truth_warp"] = dict(base, warped=[g[0] for g in gt], valid=[g[1] for g in gt])
     for name, models in (("trained_warp", trained), ("untrained_warp", untrained)):
@@ -107,8 +107,6 @@ def judge(disc, out: dict, cfg: Config, real: bool = False) -> float:
     p = torch.sigmoid(disc(x).float())
     if mask is None:
         return float(p.mean())
-    if real and mask.shape[0] != x.shape[0]:
-        mask = mask[: x.shape[0]]
     w = losses.patch_weights(mask, p.shape[-2:])
     return float((p * w).sum() / w.sum().clamp(min=1e-6))
 

@@ -142,9 +142,13 @@ def reconstructed_targets(out: dict) -> torch.Tensor:
     """D's "fake" images ``(B*(N-1),3,H,W)``: each warped source, with the target filled in where the
     projection left the source image (otherwise D would win by spotting the black out-of-view borders
     instead of judging the geometry)."""
+    return torch.cat(_filled_fakes(out), 0)
+
+
+def _filled_fakes(out: dict) -> list[torch.Tensor]:
+    """Each warped source ``(B,3,H,W)`` with the target pasted into its out-of-view pixels."""
     target = out["target"]
-    fakes = [w * v + target * (1 - v) for w, v in zip(out["warped"], out["valid"])]
-    return torch.cat(fakes, 0)
+    return [w * v + target * (1 - v) for w, v in zip(out["warped"], out["valid"])]
 
 
 def check_gan_config(lc: LossConfig) -> None:
@@ -182,7 +186,7 @@ def discriminator_inputs(out: dict, lc: LossConfig):
         reals = [target * v for v in valid]
         mask = torch.cat(valid, 0).float()
     else:
-        fakes = [w * v + target * (1 - v) for w, v in zip(warped, valid)]
+        fakes = _filled_fakes(out)
         reals = [target] * len(fakes)
     if lc.disc_condition == "source":
         fakes = [torch.cat([s, f], 1) for s, f in zip(sources, fakes)]
