@@ -157,6 +157,12 @@ class Config:
             # measured only at 64x208 (mini, 1 seed); the 300-step 128x416 run was not afforded this round.
             cfg.loss.disc_downsample = 2
             cfg.loss.disc_every = 2
+            # The paper's adversarial term from step 0 with the full running beta diverged on the miniature
+            # data (300 steps at 128x416: abs_rel 1.19, L_g only 0.30); the GAN here is the mini preset's
+            # measured form (masked D input, 0.02 x the running ratio) after a short L_g warm-up.
+            cfg.loss.disc_input = "masked"
+            cfg.loss.beta_scale = 0.02
+            cfg.loss.gan_start_step = 100
         return cfg
 
     # --- plain-python round trip (what checkpoints store) ---
