@@ -19,6 +19,11 @@ and rotation (``pose_scale``, ``pose_rot_scale``; why: :mod:`ganvo_lite.models.p
 >>> nets = build_models(ModelConfig.preset("mini"))
 >>> sorted(nets)
 ['depth', 'disc', 'pose']
+>>> from ganvo_lite.config import Config
+>>> cfg = Config.preset("mini")
+>>> cfg.loss.disc_condition = "source"          # the D variant comes from the run's loss settings
+>>> build_models(cfg)["disc"].in_channels
+6
 """
 from __future__ import annotations
 
@@ -42,18 +47,33 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def build_models(cfg: ModelConfig | str) -> dict:
-    """``dict(depth=DepthNet, disc=Discriminator, pose=PoseRegressor)`` (``torch.nn.Module`` each) for a
-    config or a preset name."""
+def build_models(cfg, loss=None) -> dict:
+    """``dict(depth=DepthNet, disc=Discriminator, pose=PoseRegressor)`` (``torch.nn.Module`` each).
+
+    Args:
+        cfg: a run :class:`ganvo_lite.config.Config` (widths from ``cfg.model``, D's variant from
+            ``cfg.loss``), a :class:`ModelConfig`, or a preset name (``"mini"``, ``"kitti"``: that
+            preset's ModelConfig).
+        loss: D's variant (a :class:`ganvo_lite.config.LossConfig`) when ``cfg`` is a ModelConfig or a name;
+            with a Config it replaces ``cfg.loss``. ``None`` with a ModelConfig or a name: the paper's D
+            (3 input channels, no spectral normalisation).
+
+    The variant (``loss.disc_condition``, ``loss.disc_spectral_norm``) is applied by
+    :func:`ganvo_lite.models.discriminator.build_discriminator`. The networks are built in the order
+    depth, D, pose, so for the paper's D the initial weights are those of every earlier version.
+    """
+    from ..config import Config  # noqa: PLC0415  (lazy: ganvo_lite.config imports this package)
     from .depth import DepthNet  # noqa: PLC0415  (lazy: see _LAZY)
-    from .discriminator import Discriminator  # noqa: PLC0415
+    from .discriminator import build_discriminator  # noqa: PLC0415
     from .pose import PoseRegressor  # noqa: PLC0415
 
-    if isinstance(cfg, str):
+    if isinstance(cfg, Config):
+        cfg, loss = cfg.model, cfg.loss if loss is None else loss
+    elif isinstance(cfg, str):
         cfg = ModelConfig.preset(cfg)
     if not isinstance(cfg, ModelConfig):
-        raise ValueError(f"cfg must be a ModelConfig or a preset name, got {type(cfg).__name__}")
-    return {"depth": DepthNet(cfg), "disc": Discriminator(cfg), "pose": PoseRegressor(cfg)}
+        raise ValueError(f"cfg must be a Config, a ModelConfig or a preset name, got {type(cfg).__name__}")
+    return {"depth": DepthNet(cfg), "disc": build_discriminator(cfg, loss), "pose": PoseRegressor(cfg)}
 
 
 def count_parameters(module) -> int:

@@ -12,7 +12,8 @@ loss averages the patch terms. Logits, not probabilities: the loss uses ``binary
 which is stable where ``log(sigmoid(x))`` underflows.
 
 Two variants of the architecture (issue 12; chosen by the GAN settings of :class:`ganvo_lite.config.LossConfig`
-through :func:`build_discriminator`):
+through :func:`build_discriminator`, which ``build_models(cfg)``, the trainer and ``load_models`` use, so a
+run and its checkpoint always hold the D its config names):
 
 * ``in_channels=6``: a D *conditioned on the source* (pix2pix): it reads the source frame stacked with the
   candidate target, so "the unwarped source" is no longer a real-looking answer (a real pair always shows
@@ -44,6 +45,7 @@ class Discriminator(nn.Module):
     def __init__(self, cfg: ModelConfig, in_channels: int = 3, spectral_norm: bool = False):
         super().__init__()
         self.in_channels = int(in_channels)
+        self.spectral_norm = bool(spectral_norm)  # read by the trainer's check that D matches loss.disc_spectral_norm
         wrap = nn.utils.parametrizations.spectral_norm if spectral_norm else (lambda m: m)
         layers = []
         c_in = self.in_channels
@@ -78,10 +80,10 @@ class Discriminator(nn.Module):
         return self.out(x), feats
 
 
-def build_discriminator(model_cfg: ModelConfig, loss_cfg) -> Discriminator:
+def build_discriminator(model_cfg: ModelConfig, loss_cfg=None) -> Discriminator:
     """D for a run: widths from ``model_cfg``, the variant from ``loss_cfg`` (a LossConfig; duck-typed so this
     module needs no import of the run config): ``disc_condition == "source"`` -> 6 input channels,
-    ``disc_spectral_norm`` -> spectral normalisation."""
+    ``disc_spectral_norm`` -> spectral normalisation; ``None`` -> the paper's D (3 channels, no SN)."""
     condition = getattr(loss_cfg, "disc_condition", "none")
     if condition not in ("none", "source"):
         raise ValueError(f"loss.disc_condition must be 'none' or 'source', got {condition!r}")

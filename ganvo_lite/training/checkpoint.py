@@ -94,8 +94,9 @@ def check_state_dict(path, name: str, stored: dict, module: torch.nn.Module) -> 
 def load_models(path: str | os.PathLike, device: str | torch.device = "cpu", expect: Config | str | None = None):
     """Rebuild the networks stored in a checkpoint: ``(models dict(depth, disc, pose), Config)``.
 
-    The networks are built from the checkpoint's own config, then its weights are checked key by key
-    and shape by shape before loading. With ``expect`` (a :class:`Config` or a preset name) the stored
+    The networks are built from the checkpoint's own config (``build_models(cfg)``: D's variant, conditional
+    or spectrally normalised, from its loss section), then its weights are checked key by key and shape by
+    shape before loading. With ``expect`` (a :class:`Config` or a preset name) the stored
     model config and preset must match it too; any mismatch raises :class:`CheckpointError` naming the
     file and the first difference. Models come back in ``eval()`` mode on ``device``.
     """
@@ -115,7 +116,7 @@ def load_models(path: str | os.PathLike, device: str | torch.device = "cpu", exp
             k = diff[0]
             raise CheckpointError(path, f"model config differs from the requested one in {diff}: "
                                         f"{k}={stored_model.get(k)!r} in the file, {want_model.get(k)!r} requested")
-    models = build_models(cfg.model)
+    models = build_models(cfg)  # D's variant (condition, spectral norm) from the stored loss config
     load_weights(path, state, models)
     for module in models.values():
         module.to(device).eval()

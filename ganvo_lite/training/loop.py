@@ -124,8 +124,9 @@ class Trainer:
         val_sets: ``{"depth": Dataset, "pose": Dataset}`` for validation, or ``None`` to build them from
             ``cfg.data`` when ``cfg.train.val_every > 0``; ``{}`` disables validation.
         quiet: no progress bar (tests).
-        models: networks to train instead of ``build_models(cfg.model)`` (ablations with a variant
-            network, e.g. a CNN-only pose regressor); same keys ``depth``, ``disc``, ``pose``.
+        models: networks to train instead of ``build_models(cfg)`` (ablations with a variant
+            network, e.g. a CNN-only pose regressor); same keys ``depth``, ``disc``, ``pose``. The default
+            builds the D that ``cfg.loss`` names (``disc_condition``, ``disc_spectral_norm``).
     """
 
     def __init__(self, cfg: Config, out_dir: str | os.PathLike, train_set: Dataset | None = None,
@@ -139,7 +140,7 @@ class Trainer:
         if cfg.train.amp not in ("none", "bf16", "fp16"):
             raise ConfigError(f"train.amp must be 'none', 'bf16' or 'fp16', got {cfg.train.amp!r}")
         set_seed(cfg.train.seed)  # same initial weights on every rank (DDP also broadcasts rank 0's)
-        models = build_models(cfg.model) if models is None else models
+        models = build_models(cfg) if models is None else models  # D's variant from cfg.loss
         self.models = {k: m.to(self.device) for k, m in models.items()}
         self.step_models = self.models
         if self.distributed:
@@ -220,6 +221,11 @@ class Trainer:
         if stored.to_dict()["model"] != self.cfg.to_dict()["model"]:
             raise CheckpointError(path, "checkpoint was trained with another model config; "
                                         "use a new --out directory or the same preset")
+        for name in ("disc_condition", "disc_spectral_norm"):  # they decide D's architecture
+            was, now = getattr(stored.loss, name), getattr(self.cfg.loss, name)
+            if was != now:
+                raise CheckpointError(path, f"checkpoint's D was trained with loss.{name}={was!r}, this run asks "
+                                            f"for {now!r}; resume with --set loss.{name}={was} or use a new --out")
         self.load_state_dict(state)
         if self.rank == 0:
             self._truncate_logs(self.step)

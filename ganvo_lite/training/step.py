@@ -54,14 +54,21 @@ def make_optimisers(models: dict, cfg: Config) -> Optimisers:
 
 
 def _check_disc_variant(disc, lc: LossConfig) -> None:
-    """The GAN settings must make sense and D must have been built for them
-    (:func:`ganvo_lite.models.discriminator.build_discriminator`): a conditional D reads 6 channels."""
+    """The GAN settings must make sense and D must have been built for them (``build_models(cfg)``, i.e.
+    :func:`ganvo_lite.models.discriminator.build_discriminator`): a conditional D reads 6 channels, and
+    D is spectrally normalised exactly when ``loss.disc_spectral_norm`` says so."""
     check_gan_config(lc)
+    disc = getattr(disc, "module", disc)  # DDP-wrapped or plain
     want = 6 if lc.disc_condition == "source" else 3
-    have = getattr(getattr(disc, "module", disc), "in_channels", 3)
+    have = getattr(disc, "in_channels", 3)
     if have != want:
         raise ValueError(f"loss.disc_condition={lc.disc_condition!r} needs a D with {want} input channels, the "
-                         f"models hold one with {have}: build D with models.discriminator.build_discriminator")
+                         f"models hold one with {have}: build the networks with models.build_models(cfg)")
+    have_sn = bool(getattr(disc, "spectral_norm", False))
+    if have_sn != bool(lc.disc_spectral_norm):
+        raise ValueError(f"loss.disc_spectral_norm={lc.disc_spectral_norm!r} but the models hold a D "
+                         f"{'with' if have_sn else 'without'} spectral normalisation: build the networks with "
+                         "models.build_models(cfg)")
 
 
 def learning_rates(cfg: Config, step: int) -> tuple[float, float]:
