@@ -8,6 +8,7 @@ import socket
 import subprocess
 import sys
 
+import pytest
 import torch
 
 from ganvo_lite.benchmarks import SECTIONS
@@ -85,6 +86,15 @@ def test_bench_quick_json(tmp_path):
     lines = [ln for ln in proc.stdout.splitlines() if ln.split()[:1] and ln.split()[0] in SECTIONS + ("section",)]
     assert len(lines) == len(rows) + 1
     _check_columns(lines)
+    # issue 12.5: the kitti step with the GAN on and off, side by side, and their ratio, in the rows and summed up
+    gan = {r["gan_cost"]: r for r in rows if "gan_cost" in r}
+    assert sorted(gan) == ["off", "on", "ratio"] and all(r["section"] == "training" for r in gan.values())
+    assert "kitti" in gan["on"]["name"] and "GAN on" in gan["on"]["name"] and "GAN off" in gan["off"]["name"]
+    assert TIMING_KEYS <= set(gan["on"]) and TIMING_KEYS <= set(gan["off"]) and gan["ratio"]["unit"] == "x"
+    assert gan["ratio"]["value"] == pytest.approx(gan["on"]["median_ms"] / gan["off"]["median_ms"], rel=1e-2)
+    assert report["gan_cost"] == {"on_ms": gan["on"]["median_ms"], "off_ms": gan["off"]["median_ms"],
+                                  "ratio": gan["ratio"]["value"], "name_on": gan["on"]["name"]}
+    assert sum(gan["ratio"]["name"] in ln for ln in lines) == 1
     # the data section's throughput rows are in snippets/s, prepared and raw, 0 and 2 workers
     data_names = {r["name"]: r["unit"] for r in rows if r["section"] == "data"}
     for workers in (0, 2):

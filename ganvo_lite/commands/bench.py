@@ -7,6 +7,10 @@ torch's threads and flush-denormal mode as ``train`` does, and fixes glibc's mal
 (:func:`ganvo_lite.runtime.tune_cpu_allocator`; measured: ``inverse_warp`` 2.4 vs 4.2 ms from one
 process to the next without it). Only this command tunes malloc: for training steps it was measured not
 to matter (0.130 vs 0.131 s per mini step).
+
+The ``training`` section also times the kitti preset's step with the GAN on and off, interleaved in this
+process (:func:`ganvo_lite.benchmarks.training.gan_cost`); the JSON repeats those two medians and their
+ratio under ``gan_cost``.
 """
 from __future__ import annotations
 
@@ -93,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
         "load_average": {"start": load_start, "end": _load_average()},  # 1, 5, 15 min
         "rows": rows,
     }
+    gan = {r["gan_cost"]: r for r in rows if "gan_cost" in r}
+    if gan:  # issue 12.5, side by side in this process: the kitti step with and without the GAN (ms per step)
+        report["gan_cost"] = {"on_ms": gan["on"]["median_ms"], "off_ms": gan["off"]["median_ms"],
+                              "ratio": gan["ratio"]["value"], "name_on": gan["on"]["name"]}
     text = json.dumps(report, indent=2)
     if args.json is not None:
         with atomic_write(args.json, "w") as f:
