@@ -137,13 +137,12 @@ class Config:
             cfg.train.collapse_warmup = 400   # depth starts constant (spread ~0) and spreads within ~300 steps
             cfg.train.collapse_patience = 4   # 4 rows x 25 steps below the threshold
             cfg.train.threads = 2             # the course machines have 2 cores
-            # The adversarial term is ON (issue 12), in its measured-best CLI form: D sees out-of-view pixels
+            # The adversarial term is ON (issue 12), in its measured-best form: D sees out-of-view pixels
             # masked (not filled with the target), beta = 0.02 x the running E[L_g]/E[L_d], from step 300.
-            # Measured at 1000 steps, 1 thread, same code, GAN off vs this, held-out abs_rel: seed 0 0.277 vs
-            # 0.294, seed 1 0.204 vs 0.206 (mean +0.010, inside the seed spread, not better); D conditioned
-            # on the source: 0.293 (seed 0); D at half resolution, every 2nd step: 0.315 (seed 0); the
-            # paper's literal form (frozen beta = 0.165 after 100 measuring steps, from step 0): 0.93 at
-            # step 500 against 0.35 without the GAN. --no-gan gives the plain L_g baseline.
+            # Measured (1000 steps, 1 thread, seeds 0-2, README "The adversarial term"): held-out abs_rel
+            # equal to GAN off within the seed spread on the clean and on the hard miniature data; no D
+            # variant was better. The paper's literal form (filled D, frozen beta = the measured ratio, D
+            # from step 0) collapses depth. --no-gan gives the plain L_g baseline.
             cfg.loss.gan = True
             cfg.loss.disc_input = "masked"
             cfg.loss.beta_scale = 0.02
@@ -151,15 +150,15 @@ class Config:
             cfg.loss.smoothness_weight = 1e-3  # edge-aware smoothness: 0.24 vs 0.28 abs_rel at 600 steps
             cfg.data.cache_frames = True      # the whole miniature dataset fits in memory
         if name == "kitti":
-            # D's cost (issue 12.5): side by side in one process (batch 4, 128x416, 1 thread, machine load ~9),
-            # a step with the paper's full-resolution D took 5.1 s against 1.0 s without the GAN; D on the
-            # image average-pooled by 2 and updated every 2nd step: 1.7 s (1.7x). Its effect on learning is
-            # measured only at 64x208 (mini, 1 seed); the 300-step 128x416 run was not afforded this round.
+            # D's cost (issue 12.5): side by side in one process (batch 4, 128x416, 1 thread), a step with the
+            # paper's full-resolution D took 5.1 s against 1.0 s without the GAN; D on the image average-pooled
+            # by 2 and updated every 2nd step: 1.7 s (1.7x; `bench --sections training` measures it).
             cfg.loss.disc_downsample = 2
             cfg.loss.disc_every = 2
             # The paper's adversarial term from step 0 with the full running beta diverged on the miniature
             # data (300 steps at 128x416: abs_rel 1.19, L_g only 0.30); the GAN here is the mini preset's
-            # measured form (masked D input, 0.02 x the running ratio) after a short L_g warm-up.
+            # measured form after a short L_g warm-up. Measured (miniature data, 128x416, batch 8, seed 0,
+            # 1 thread): abs_rel 0.475 / 0.374 / 0.302 at steps 100 / 200 / 300 (constant depth 0.489).
             cfg.loss.disc_input = "masked"
             cfg.loss.beta_scale = 0.02
             cfg.loss.gan_start_step = 100
