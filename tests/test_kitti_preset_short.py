@@ -1,42 +1,64 @@
-"""The kitti preset (the paper's configuration, GAN on) learns depth at 128x416 on the miniature data.
+"""The kitti preset (the paper's configuration, GAN on) learns depth on the miniature data: a short run.
 
-Issue 12 asks that the kitti preset trained 300 steps on the miniature data improves steadily (held-out
-abs_rel at steps 100 / 200 / 300 decreasing, final <= 0.35) and that a test runs a short version of it.
-This is that version: the preset exactly as ``Config.preset("kitti")`` defines it (networks, lr 2e-4,
-Adam, the GAN as the preset sets it: masked D input, beta = 0.02 x the running E[L_g]/E[L_d], D on
-half-resolution images updated every 2nd step), at the preset's 128x416, on ONE torch thread
-(deterministic on a given CPU), with three changes:
+Issue 12 asks that the kitti preset trained 300 steps on the miniature data at 128x416 improves steadily
+(held-out abs_rel at steps 100 / 200 / 300 decreasing, final <= 0.35) and that a test runs a short version
+of it. The full run is the coordinator's (2026-12-16, ``Config.preset("kitti")`` unchanged: 128x416, batch
+8, GAN from step 100; seed 0, 1 torch thread): abs_rel 0.475 / 0.374 / 0.302 at steps 100 / 200 / 300
+against 0.489 for a constant depth, ~12 minutes on one busy core. This test is the short version: the
+preset as ``Config.preset("kitti")`` defines it (its networks, lr 2e-4, Adam, and its GAN: masked D input,
+beta = 0.02 x the running E[L_g]/E[L_d], D on half-resolution images updated every 2nd step), on ONE torch
+thread (deterministic on a given CPU), with four changes:
 
-* batch 4 instead of 8 (half the cost per step);
-* ``loss.gan_start_step`` 25 instead of 100, so D trains and L_d is in the loss for 275 of the 300 steps;
-* validation on 64 of the 197 held-out depth frames (evenly spread, the same at every point), depth only.
+* ``data.height/width`` 64x208 instead of 128x416 (a quarter of the pixels; the networks are the same);
+* batch 4 instead of 8;
+* 240 steps, and ``loss.gan_start_step`` 25 instead of 100, so D trains and L_d is in the loss for 215 of
+  them, the whole stretch in which depth leaves the constant start;
+* validation on all 197 held-out depth frames at steps 80 / 160 / 240, depth only.
 
-Why 300 steps and not fewer: the preset's lr (2e-4) needs ~120 steps before depth leaves the constant
-start. Measured (2026-12-16, this configuration, 1 thread, held-out abs_rel; constant depth 0.482)::
+Why not 128x416: the preset's lr (2e-4) needs ~120 steps before depth leaves the constant start, and a
+128x416 step costs ~0.73 s. Measured by the previous version of this test (128x416, batch 4, GAN from step
+25, 64 held-out frames, 1 thread; constant depth 0.482)::
 
     step                      40     50     80    100    120    150    160    200    240    250    300
     seed 0                 0.489      -  0.481  0.469  0.483      -  0.444  0.414  0.401      -  0.359
     seed 1                     -  0.486      -  0.482      -  0.441      -  0.451      -  0.406  0.385
     seed 0, ATEN default       -  0.488      -  0.467      -  0.439      -  0.439      -  0.395  0.380
 
-(ATEN default: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it;
-validation does not change a run, so runs validated at other steps are the same runs),
-so no run is better than constant depth at step 100-120, and a 60 s test (about 135 steps at batch 4 on 2
-quiet cores, at most 80 on one thread) cannot show learning. A higher lr is no way out at this size:
-lr 1e-3 gave 0.484 / 1.029 / 0.500 at steps 40 / 80 / 120, lr 5e-4 0.485 / 0.667 / 0.467 (seed 0, spikes).
-Between validations 50 steps apart abs_rel is not monotone (seed 1: 0.441 at 150, 0.451 at 200), which
-is why the points are 100 steps apart. Cost: 300 steps x ~0.73 s (process CPU time per step measured on
-the busy machine, about the wall time on one quiet core) + 3 validations, ~4 minutes.
+so that needs 300 steps (~4 minutes), too long for the suite; a higher lr spiked at that size (seed 0:
+lr 1e-3 0.484 / 1.029 / 0.500 at steps 40 / 80 / 120, lr 5e-4 0.485 / 0.667 / 0.467).
 
-What fails it: the paper-literal preset of before issue 12 (D at full resolution every step on filled
-images, beta = the full running ratio from step 0): seed 0, this batch and size, abs_rel 0.474 at
-step 100 and 0.644 at step 200 (up, not down; 2.7 s a step); the project measured its 300-step run at
-abs_rel 1.19. A GAN that never switches on fails the activity checks below (no ``l_adv``, D unchanged).
+At 64x208 depth leaves the constant start at about the same step (~100-120), but a step costs ~0.30 s.
+Measured (2026-12-16, this test's configuration, 1 thread, held-out abs_rel on 197 frames; constant depth
+0.489; validation does not change a run, so runs validated every 10 steps are the runs this test makes)::
+
+    step                      80    100    120    150    160    170    200    220    240   final/const
+    seed 0                 0.478  0.480  0.445  0.407  0.412  0.433  0.390  0.374  0.368      0.75
+    seed 1                 0.482  0.485  0.477  0.450  0.430  0.434  0.416  0.400  0.375      0.77
+    seed 2                 0.483  0.474  0.462  0.441  0.426  0.470  0.398  0.406  0.364      0.74
+    seed 0, ATEN default   0.477  0.481  0.447  0.407  0.412  0.417  0.409  0.365  0.371      0.76
+
+(ATEN default: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it.)
+Between points 10-50 steps apart abs_rel is not monotone (seed 2: 0.426 at 160, 0.470 at 170; seed 0,
+ATEN default: 0.407 at 150, 0.409 at 200), which is why the points are 80 steps apart; at 80 / 160 / 240
+the smallest measured decrease is 0.041. Fewer steps do not work: at 70 / 140 / 210 seed 1 gives 0.476 /
+0.474 / 0.404, and batch 2 (300 steps, seed 0) was noisier (0.484 at 100, 0.460 at 200, 0.479 at 225).
+Cost: 240 steps x 0.28-0.31 s (process CPU time per step of the three seeds, measured on the busy shared
+machine, about the wall time on one quiet core) + 3 validations x ~1.1 s + ~2 s to build the validation
+set and the trainer: ~75 s. Measured for this file alone (seed 0, busy machine): ``pytest`` used 79 s of
+CPU time (user + sys, /usr/bin/time; ~5 s of it interpreter start, imports and collection) and reported
+76 s for the test call.
+
+What fails it: the paper-literal GAN at the same size, batch and steps (``loss.disc_input=filled``,
+``loss.beta_scale=1.0``, ``loss.gan_start_step=0``, ``loss.disc_downsample=1``, ``loss.disc_every=1``;
+seed 0): abs_rel 0.481 / 0.828 / 0.715 at steps 80 / 160 / 240 (up, then 1.46x constant depth; it peaked
+at 1.083 at step 180; 0.53 s a step). A GAN that never switches on fails the activity checks below (no
+``l_adv``, D unchanged).
 Asserted: abs_rel decreases from each validation to the next and ends at most :data:`FINAL_RATIO_MAX`
-x the constant-depth baseline's (measured 0.75 / 0.80 / 0.79 in the three runs above); D really
-trained: from step ``GAN_START + 1`` on every logged step has a finite positive adversarial term, beta > 0 and D's
+x the constant-depth baseline's (measured 0.74-0.77 in the four runs above); D really trained: from step
+``GAN_START + 1`` on every logged step has a finite positive adversarial term, beta > 0 and D's
 accuracies, every 2nd step a D loss, and D's weights moved.
 """
+
 import math
 
 import torch
@@ -47,26 +69,30 @@ from ganvo_lite.training import Trainer
 from ganvo_lite.training.data import build_depth_val_set
 from ganvo_lite.training.validation import baselines
 
-STEPS = 300
-BATCH = 4
+SIZE = (64, 208)        #: data.height, data.width (the preset: 128x416)
+STEPS = 240
+BATCH = 4               #: the preset: 8
 GAN_START = 25          #: D and L_d from this step on (the preset: 100)
-VAL_EVERY = 100         #: validations at steps 100, 200, 300
-VAL_FRAMES = 64         #: held-out depth frames per validation (of 197)
-FINAL_RATIO_MAX = 0.90  #: final abs_rel / constant-depth abs_rel (measured 0.75-0.80)
+VAL_EVERY = 80          #: validations at steps 80, 160, 240
+FINAL_RATIO_MAX = 0.85  #: final abs_rel / constant-depth abs_rel (measured 0.74-0.77)
 
 
 def test_kitti_preset_learns_steadily_with_the_gan_on(tmp_path, mini_root):
     cfg = Config.preset("kitti")
     cfg.data.root = str(mini_root)
     cfg.data.cache_frames = True          # decoded frames kept in memory: same items, less time
-    cfg.data.val_max_frames = VAL_FRAMES
+    cfg.data.height, cfg.data.width = SIZE
+    cfg.data.val_max_frames = 0           # all 197 held-out frames: less noise, ~1.1 s a validation
     cfg.train.batch_size = BATCH
     cfg.train.threads = 1                 # pinned: see the module docstring
     cfg.train.log_every = 1
     cfg.train.val_every = VAL_EVERY
     cfg.train.ckpt_every = STEPS
     cfg.loss.gan_start_step = GAN_START
-    assert cfg.loss.gan and (cfg.data.height, cfg.data.width) == (128, 416)
+    # the preset's GAN, as the module docstring lists it
+    assert cfg.loss.gan and cfg.loss.disc_input == "masked" and cfg.loss.beta == "auto"
+    assert (cfg.loss.beta_rule, cfg.loss.beta_scale) == ("running", 0.02)
+    assert (cfg.loss.disc_downsample, cfg.loss.disc_every) == (2, 2)
     configure_torch(cfg.train.threads)    # as `train` does: the Trainer sets no process-wide state
     val_sets = {"depth": build_depth_val_set(cfg)}
     constant = baselines(val_sets)["constant_depth"]["abs_rel"]
