@@ -142,7 +142,8 @@ class Config:
             # Measured (1000 steps, 1 thread, seeds 0-2, README "The adversarial term"): held-out abs_rel
             # equal to GAN off within the seed spread on the clean and on the hard miniature data; no D
             # variant was better. The paper's literal form (filled D, frozen beta = the measured ratio, D
-            # from step 0) collapses depth. --no-gan gives the plain L_g baseline.
+            # from step 0) degrades depth (abs_rel 0.50-1.24 at step 1000, worse than a constant depth map).
+            # --no-gan gives the plain L_g baseline.
             cfg.loss.gan = True
             cfg.loss.disc_input = "masked"
             cfg.loss.beta_scale = 0.02

@@ -1,0 +1,86 @@
+"""Where does a pose net's 5-frame ATE come from? Swap the predicted rotation or translation for the truth.
+
+For each held-out sequence the checkpoint's pose net runs on every 3-frame window (the one inference path,
+``inference.predict_trajectory``); the frame-to-frame motions are then recombined with the ground truth's
+(rotation from one, translation from the other; or the predicted direction of travel with the true step
+length) and every 5-frame snippet of the re-chained trajectory is scored with ``evaluation.snippet_ate``
+(least-squares scale per snippet, as the paper's protocol). Also printed: the spread of the predicted step
+length relative to the truth (after one global scale), the mean and spread of the sideways component of the
+predicted direction of travel, and the mean per-frame yaw bias.
+
+Usage: ``python scripts/pose_error_decomposition.py [CHECKPOINT] [--data ROOT]`` (default: the committed model
+on the miniature dataset).
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from ganvo_lite import evaluation as ev
+from ganvo_lite import inference
+from ganvo_lite.paths import REPO_ROOT, mini_root
+from ganvo_lite.training import load_models
+from ganvo_lite.training.data import build_val_sets
+
+
+def motions(P: np.ndarray) -> np.ndarray:
+    """``(M-1, 4, 4)`` frame-to-frame motions ``inv(P_k) P_k+1`` of ``(M, 4, 4)`` camera-to-world poses."""
+    return np.linalg.inv(P[:-1]) @ P[1:]
+
+
+def chain(rel: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`motions`: ``(M, 4, 4)`` poses with frame 0 = identity."""
+    out = [np.eye(4)]
+    for r in rel:
+        out.append(out[-1] @ r)
+    return np.stack(out)
+
+
+def ate5(gt: np.ndarray, pred: np.ndarray) -> float:
+    """Mean 5-frame ATE over every snippet of two ``(M, 4, 4)`` trajectories (snippets re-based at their start)."""
+    errs = [ev.snippet_ate((np.linalg.inv(gt[k]) @ gt[k:k + 5])[:, :3, 3],
+                           (np.linalg.inv(pred[k]) @ pred[k:k + 5])[:, :3, 3]) for k in range(len(gt) - 4)]
+    return float(np.mean(errs))
+
+
+def combine(rot_from: np.ndarray, trans: np.ndarray) -> np.ndarray:
+    """Motions with the rotations of ``rot_from`` and the translations ``trans (K, 3)``."""
+    out = np.tile(np.eye(4), (len(rot_from), 1, 1))
+    out[:, :3, :3], out[:, :3, 3] = rot_from[:, :3, :3], trans
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("checkpoint", nargs="?", default=str(REPO_ROOT / "data" / "checkpoints" / "ganvo_mini.pt"))
+    ap.add_argument("--data", default=str(mini_root()))
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    models, cfg = load_models(args.checkpoint, "cpu")
+    cfg.data.root = args.data
+    for seq in build_val_sets(cfg)["pose"]:
+        gt = seq["poses"]
+        pred = inference.predict_trajectory(models["pose"], seq["images"], cfg.data.snippet_length)
+        rg, rp = motions(gt), motions(pred)
+        tg, tp = rg[:, :3, 3], rp[:, :3, 3]
+        ng, npred = np.linalg.norm(tg, axis=1), np.linalg.norm(tp, axis=1)
+        direction = tp / npred[:, None]
+        scale = np.median(ng) / np.median(npred)
+        straight = combine(np.tile(np.eye(4), (len(rg), 1, 1)), np.tile([0.0, 0.0, 1.0], (len(rg), 1)))
+        rows = {"predicted": rp, "straight constant speed": straight,
+                "true rotation + predicted translation": combine(rg, tp),
+                "predicted rotation + true translation": combine(rp, tg),
+                "predicted rotation + predicted direction x true length": combine(rp, direction * ng[:, None]),
+                "true rotation + predicted direction x true length": combine(rg, direction * ng[:, None])}
+        yaw_bias = np.degrees(np.mean(ev.frame_yaws(pred) - ev.frame_yaws(gt)))
+        print(f"sequence {seq['name']}: step length (x{scale:.3g}) / true: spread {np.std(npred * scale / ng):.3f}; "
+              f"sideways direction mean {direction[:, 0].mean():+.4f} (true {(tg[:, 0] / ng).mean():+.4f}), "
+              f"spread {direction[:, 0].std():.4f} (true {(tg[:, 0] / ng).std():.4f}); yaw bias {yaw_bias:+.4f} deg/frame")
+        for name, rel in rows.items():
+            print(f"   {name:<56} 5-frame ATE {ate5(gt, chain(rel)):.4f}")
+
+
+if __name__ == "__main__":
+    main()
