@@ -158,8 +158,9 @@ class Config:
             cfg.loss.disc_every = 2
             # The paper's adversarial term from step 0 with the full running beta diverged on the miniature
             # data (300 steps at 128x416: abs_rel 1.19, L_g only 0.30); the GAN here is the mini preset's
-            # measured form after a short L_g warm-up. Measured (miniature data, 128x416, batch 8, seed 0,
-            # 1 thread): abs_rel 0.475 / 0.374 / 0.302 at steps 100 / 200 / 300 (constant depth 0.489).
+            # measured form after a short L_g warm-up. Measured (miniature data, 128x416, batch 8): abs_rel
+            # 0.475 / 0.374 / 0.302 at steps 100 / 200 / 300 (seed 0), 0.470 / 0.419 / 0.376 (seed 1);
+            # constant depth 0.489.
             cfg.loss.disc_input = "masked"
             cfg.loss.beta_scale = 0.02
             cfg.loss.gan_start_step = 100
