@@ -3,7 +3,8 @@
 For each held-out sequence the checkpoint's pose net runs on every 3-frame window (the one inference path,
 ``inference.predict_trajectory``); the frame-to-frame motions are then recombined with the ground truth's
 (rotation from one, translation from the other; or the predicted direction of travel with the true step
-length) and every 5-frame snippet of the re-chained trajectory is scored with ``evaluation.snippet_ate``
+length), re-chained (``evaluation.integrate_relative_poses``) and scored over every 5-frame snippet with
+``evaluation.sequence_ate``
 (least-squares scale per snippet, as the paper's protocol). Also printed: the spread of the predicted step
 length relative to the truth (after one global scale), the mean and spread of the sideways component of the
 predicted direction of travel, and the mean per-frame yaw bias.
@@ -25,24 +26,9 @@ from ganvo_lite.training import load_models
 from ganvo_lite.training.data import build_val_sets
 
 
-def motions(P: np.ndarray) -> np.ndarray:
-    """``(M-1, 4, 4)`` frame-to-frame motions ``inv(P_k) P_k+1`` of ``(M, 4, 4)`` camera-to-world poses."""
-    return np.linalg.inv(P[:-1]) @ P[1:]
-
-
-def chain(rel: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`motions`: ``(M, 4, 4)`` poses with frame 0 = identity."""
-    out = [np.eye(4)]
-    for r in rel:
-        out.append(out[-1] @ r)
-    return np.stack(out)
-
-
 def ate5(gt: np.ndarray, pred: np.ndarray) -> float:
-    """Mean 5-frame ATE over every snippet of two ``(M, 4, 4)`` trajectories (snippets re-based at their start)."""
-    errs = [ev.snippet_ate((np.linalg.inv(gt[k]) @ gt[k:k + 5])[:, :3, 3],
-                           (np.linalg.inv(pred[k]) @ pred[k:k + 5])[:, :3, 3]) for k in range(len(gt) - 4)]
-    return float(np.mean(errs))
+    """Mean 5-frame ATE over every snippet of two ``(M, 4, 4)`` trajectories (the paper's protocol)."""
+    return ev.sequence_ate(gt, ev.snippets_from_trajectory(pred, ev.ATE_SNIPPET_LENGTH))["mean"]
 
 
 def combine(rot_from: np.ndarray, trans: np.ndarray) -> np.ndarray:
@@ -63,7 +49,7 @@ def main(argv=None) -> None:
     for seq in build_val_sets(cfg)["pose"]:
         gt = seq["poses"]
         pred = inference.predict_trajectory(models["pose"], seq["images"], cfg.data.snippet_length)
-        rg, rp = motions(gt), motions(pred)
+        rg, rp = ev.relative_poses(gt), ev.relative_poses(pred)
         tg, tp = rg[:, :3, 3], rp[:, :3, 3]
         ng, npred = np.linalg.norm(tg, axis=1), np.linalg.norm(tp, axis=1)
         direction = tp / npred[:, None]
@@ -79,7 +65,7 @@ def main(argv=None) -> None:
               f"sideways direction mean {direction[:, 0].mean():+.4f} (true {(tg[:, 0] / ng).mean():+.4f}), "
               f"spread {direction[:, 0].std():.4f} (true {(tg[:, 0] / ng).std():.4f}); yaw bias {yaw_bias:+.4f} deg/frame")
         for name, rel in rows.items():
-            print(f"   {name:<56} 5-frame ATE {ate5(gt, chain(rel)):.4f}")
+            print(f"   {name:<56} 5-frame ATE {ate5(gt, ev.integrate_relative_poses(rel)):.4f}")
 
 
 if __name__ == "__main__":

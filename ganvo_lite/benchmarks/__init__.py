@@ -35,20 +35,27 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
+def time_once(fn: Callable[[], object], device: torch.device) -> float:
+    """Wall time of one ``fn()`` in milliseconds (the device synchronised before the clock stops)."""
+    t0 = time.perf_counter()
+    fn()
+    _sync(device)
+    return (time.perf_counter() - t0) * 1e3
+
+
+def timing_stats(times: list[float]) -> dict:
+    """The timing fields of a row: median / min / max of ``times`` (ms) and their number."""
+    return {"median_ms": statistics.median(times), "min_ms": min(times), "max_ms": max(times),
+            "repeats": len(times)}
+
+
 def time_call(fn: Callable[[], object], ctx: BenchContext, repeats: int | None = None) -> dict:
     """Median / min / max wall time of ``fn()`` in milliseconds over ``repeats`` runs after warm-up."""
     repeats = ctx.repeats if repeats is None else repeats
     for _ in range(ctx.warmup):
         fn()
     _sync(ctx.device)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        _sync(ctx.device)
-        times.append((time.perf_counter() - t0) * 1e3)
-    return {"median_ms": statistics.median(times), "min_ms": min(times), "max_ms": max(times),
-            "repeats": repeats}
+    return timing_stats([time_once(fn, ctx.device) for _ in range(repeats)])
 
 
 def format_table(rows: list[dict]) -> str:

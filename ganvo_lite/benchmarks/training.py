@@ -18,9 +18,6 @@ Inputs are random snippets with a KITTI-like K (the step's cost does not depend 
 """
 from __future__ import annotations
 
-import statistics
-import time
-
 import torch
 
 from .. import set_seed
@@ -28,7 +25,7 @@ from ..config import Config
 from ..losses import BetaEstimator
 from ..models import build_models
 from ..training import make_optimisers, train_step
-from . import BenchContext, _sync, time_call
+from . import BenchContext, time_call, time_once, timing_stats
 
 #: batch and size of the GAN-cost comparison (the issue's workload: a kitti-preset step at batch 4)
 GAN_COST_BATCH, GAN_COST_SIZE = 4, (128, 416)
@@ -65,11 +62,6 @@ def _per_step(timing: dict, k: int) -> dict:
     return {**{key: timing[key] / k for key in ("median_ms", "min_ms", "max_ms")}, "repeats": timing["repeats"]}
 
 
-def _timing(times: list[float]) -> dict:
-    return {"median_ms": statistics.median(times), "min_ms": min(times), "max_ms": max(times),
-            "repeats": len(times)}
-
-
 def gan_cost(ctx: BenchContext, preset: str = "kitti", batch: int = GAN_COST_BATCH,
              size: tuple[int, int] = GAN_COST_SIZE) -> list[dict]:
     """The ``GAN cost`` rows: ``preset``'s step with its GAN settings vs the same with ``loss.gan=False``,
@@ -83,10 +75,7 @@ def gan_cost(ctx: BenchContext, preset: str = "kitti", batch: int = GAN_COST_BAT
     fn_off, _ = _cycle_fn(off, batch, size, ctx, steps=k)  # the same number of steps per timed call
 
     def timed(fn) -> float:
-        t0 = time.perf_counter()
-        fn()
-        _sync(ctx.device)
-        return (time.perf_counter() - t0) * 1e3 / k
+        return time_once(fn, ctx.device) / k
 
     for _ in range(ctx.warmup):
         timed(fn_on), timed(fn_off)
@@ -97,7 +86,7 @@ def gan_cost(ctx: BenchContext, preset: str = "kitti", batch: int = GAN_COST_BAT
             times.append(timed(fn))
     lc, (H, W) = on.loss, size
     what = f"{preset} step b{batch} {H}x{W}"
-    on_row, off_row = _timing(t_on), _timing(t_off)
+    on_row, off_row = timing_stats(t_on), timing_stats(t_off)
     # "gan_cost" marks the three rows for readers of the JSON
     return [{"name": f"{what}, GAN on (D at 1/{lc.disc_downsample} res, updated every {lc.disc_every} "
                      f"steps; mean of {k}-step cycles)", "gan_cost": "on", **on_row},
