@@ -100,6 +100,9 @@ class DataConfig:
     snippet_length: int = 3           # frames per training snippet (paper: 3, target = centre)
     ate_length: int = 5               # frames per ATE snippet (SfMLearner protocol: 5)
     augment: bool = True              # random scale-crop + photometric jitter of training snippets
+    # with augment: mirror half the training snippets left-right (yaw and sideways motion change sign), so
+    # the net cannot keep a one-sided yaw / sideways bias (issue 11); not in the paper (SfMLearner: none)
+    hflip: bool = False
     cache_frames: bool = False        # keep decoded training frames in memory (mini: ~130 MB, 4x faster items)
     val_max_frames: int = 0           # cap on validation snippets per set (0 = all); keeps validation cheap
 

@@ -55,6 +55,7 @@ __all__ = [
     "inverse_warp_fused",
     "scale_intrinsics",
     "crop_intrinsics",
+    "flip_intrinsics",
 ]
 
 #: Points closer to the (source) camera than this, in metres, count as "behind the camera": their
@@ -759,4 +760,32 @@ def crop_intrinsics(K, top, left):
     # the third row of a pinhole K is [0, 0, 1], so shifting the origin subtracts from the last column
     out[..., 0, 2] = Kt[..., 0, 2] - left * Kt[..., 2, 2]
     out[..., 1, 2] = Kt[..., 1, 2] - top * Kt[..., 2, 2]
+    return out.numpy() if was_numpy else out
+
+
+def flip_intrinsics(K, width):
+    """Intrinsics after mirroring the image left-right: ``cx -> (W - 1) - cx`` and the skew negated.
+
+    Pixel centres sit at integer coordinates (:func:`pixel_grid`), so column ``u`` of the mirrored image
+    is column ``W - 1 - u`` of the original: ``u' = W - 1 - (fx X / Z + cx) = fx (-X) / Z + (W - 1 - cx)``,
+    the original camera looking at the world mirrored in its own ``x = 0`` plane. A motion ``T`` of the
+    original snippet is ``S T S`` with ``S = diag(-1, 1, 1, 1)`` in the mirrored one (yaw and sideways
+    translation change sign).
+
+    Args:
+        K: ``(*, 3, 3)`` tensor or numpy array (the same type comes back).
+        width: image width W in pixels.
+
+    Returns:
+        ``(*, 3, 3)``.
+
+    Example:
+        >>> K = torch.tensor([[100., 0., 50.], [0., 100., 40.], [0., 0., 1.]])
+        >>> flip_intrinsics(K, width=208)[0, [0, 2]].tolist()
+        [100.0, 157.0]
+    """
+    Kt, was_numpy = _as_tensor_K(K, "K")
+    out = Kt.clone()
+    out[..., 0, 1] = -Kt[..., 0, 1]
+    out[..., 0, 2] = (float(width) - 1.0) * Kt[..., 2, 2] - Kt[..., 0, 2]
     return out.numpy() if was_numpy else out

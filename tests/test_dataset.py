@@ -213,3 +213,33 @@ def test_augmentation_independent_of_workers(raw_root):
         return [b["imgs"] for b in loader]
 
     assert all(torch.equal(x, y) for x, y in zip(batches(0), batches(2)))
+
+
+def test_hflip_mirrors_whole_snippets_and_keeps_the_other_draws(raw_root):
+    """hflip mirrors half the snippets (images, K, poses) and leaves scale-crop / jitter unchanged."""
+    kw = dict(size=(10, 30), augment=True, seed=5)
+    plain = SnippetDataset.from_kitti_raw(raw_root, [NAME], **kw)
+    mirrored = SnippetDataset.from_kitti_raw(raw_root, [NAME], hflip=True, **kw)
+    S = np.diag([-1.0, 1.0, 1.0, 1.0])
+    n_flipped = n_items = 0
+    for epoch in range(8):
+        plain.set_epoch(epoch)
+        mirrored.set_epoch(epoch)
+        for i in range(len(plain)):
+            a, b = plain[i], mirrored[i]
+            n_items += 1
+            if torch.equal(b["imgs"], a["imgs"]):
+                assert torch.equal(b["K"], a["K"]) and torch.equal(b["poses"], a["poses"])
+                continue
+            n_flipped += 1
+            # (the jitter's mean grey sums the pixels in another order: equal to float rounding)
+            torch.testing.assert_close(b["imgs"], a["imgs"].flip(-1), atol=1e-6, rtol=0)
+            Ka = a["K"].numpy()
+            # by hand: pixel u of the mirror is pixel 29 - u of the original (W = 30)
+            np.testing.assert_allclose(b["K"].numpy(), [[Ka[0, 0], 0, 29 - Ka[0, 2]], [0, Ka[1, 1], Ka[1, 2]],
+                                                        [0, 0, 1]], atol=1e-5)
+            np.testing.assert_allclose(b["poses"].numpy(), S @ a["poses"].numpy() @ S, atol=1e-6)
+    assert 0.25 * n_items <= n_flipped <= 0.75 * n_items
+    # without augment nothing is mirrored
+    assert torch.equal(SnippetDataset.from_kitti_raw(raw_root, [NAME], size=(10, 30), hflip=True)[2]["imgs"],
+                       SnippetDataset.from_kitti_raw(raw_root, [NAME], size=(10, 30))[2]["imgs"])

@@ -751,3 +751,22 @@ def test_literal_and_fused_warps_agree_on_the_miniature_dataset(mini_root):
             assert both.float().mean() > 0.5
             torch.testing.assert_close(w_fus[both], w_lit[both], rtol=0, atol=1e-4)
             assert (v_lit != v_fus).float().mean() < 1e-3
+
+
+def test_flip_intrinsics_makes_the_warp_mirror_equivariant():
+    """Mirroring the images and depth, K by flip_intrinsics and the motion by S T S (S = diag(-1,1,1,1))
+    gives the mirror of the original warp (a 1-pixel error in cx' would shift every sample)."""
+    torch.manual_seed(0)
+    B, H, W = 2, 12, 20
+    src = torch.rand(B, 3, H, W, dtype=torch.float64)
+    depth = 2.0 + 8.0 * torch.rand(B, 1, H, W, dtype=torch.float64)
+    K = torch.tensor([[18.0, 0.0, 8.3], [0.0, 17.0, 5.6], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    T = g.pose_vec_to_mat(torch.tensor([[0.2, -0.05, 0.4, 0.01, 0.03, -0.02],
+                                        [-0.1, 0.02, 0.5, -0.02, -0.04, 0.01]], dtype=torch.float64))
+    S = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0], dtype=torch.float64))
+    warped, valid = g.inverse_warp(src, depth, T, K)
+    warped_m, valid_m = g.inverse_warp(src.flip(-1), depth.flip(-1), S @ T @ S, g.flip_intrinsics(K, W))
+    assert 0.3 < valid.mean().item() < 1.0
+    torch.testing.assert_close(valid_m, valid.flip(-1))
+    torch.testing.assert_close(warped_m * valid_m, (warped * valid).flip(-1), atol=1e-10, rtol=0)
+    np.testing.assert_allclose(g.flip_intrinsics(K.numpy(), W)[0], [18.0, 0.0, 19 - 8.3])

@@ -12,7 +12,10 @@ Pipeline per frame: read (cv2, :func:`ganvo_lite.fileio.read_png`) -> check its 
 first frame -> optional bottom crop (Cityscapes hood) -> resize to ``size`` (``cv2.INTER_AREA`` when shrinking,
 ``INTER_LINEAR`` when growing; K scaled: fx, cx by W/W0 and fy, cy by H/H0) -> with ``augment``: random
 scale-crop (zoom by up to ``max_scale`` then crop back to ``size``; K scaled then cx, cy shifted by the
-crop offset) and photometric jitter (brightness, contrast, saturation, gamma), the same for every frame.
+crop offset) and photometric jitter (brightness, contrast, saturation, gamma), the same for every frame;
+with ``hflip`` also a left-right mirror of the whole snippet with probability 1/2 (K: ``cx -> W - 1 - cx``,
+poses ``S P S`` with ``S = diag(-1, 1, 1, 1)``), which makes the training motions symmetric in yaw and
+sideways translation.
 
 All randomness comes from a ``torch.Generator`` seeded with ``seed + epoch * len(dataset) + index``: an item
 depends only on (seed, epoch, index), so training is exactly reproducible and resumable whatever the
@@ -34,7 +37,7 @@ from torch.utils.data import Dataset
 
 from ..errors import DataFormatError
 from ..fileio import read_png
-from ..geometry import crop_intrinsics, scale_intrinsics
+from ..geometry import crop_intrinsics, flip_intrinsics, scale_intrinsics
 from .cityscapes import find_camera_json, hood_rows_kept, list_sequences, read_camera_json
 from .kitti import RawDrive
 from .odometry import OdometrySequence
@@ -43,6 +46,9 @@ from .splits import normalise_drive, read_split
 
 __all__ = ["Snippet", "SnippetDataset", "speeds_from_poses", "snippet_windows", "resize_with_intrinsics", "scale_crop",
            "photometric_jitter", "read_static_frames", "collate_snippets"]
+
+#: ``S = diag(-1, 1, 1, 1)``: a pose P of a snippet is ``S P S`` in its left-right mirror image.
+_MIRROR = np.diag([-1.0, 1.0, 1.0, 1.0]).astype(np.float32)
 
 
 @dataclass
@@ -207,6 +213,8 @@ class SnippetDataset(Dataset):
         snippet_length: N, odd (3 for training, 5 for the pose benchmark).
         size: ``(H, W)`` of the returned images.
         augment: random scale-crop and photometric jitter (training only).
+        hflip: with ``augment``, mirror half of the snippets left-right (drawn after the other augmentation
+            draws, so the scale-crop and jitter of every item are the same with and without it).
         seed: base seed of the per-item generators.
         max_scale: scale-crop zoom up to ``1 + max_scale``.
         brightness, contrast, saturation, gamma: jitter factors drawn uniformly in ``[1 - v, 1 + v]``.
@@ -215,7 +223,7 @@ class SnippetDataset(Dataset):
     """
 
     def __init__(self, samples: Sequence[Snippet], snippet_length: int = 3, size: tuple[int, int] = (128, 416),
-                 augment: bool = False, *, seed: int = 0, max_scale: float = 0.15, brightness: float = 0.2,
+                 augment: bool = False, *, hflip: bool = False, seed: int = 0, max_scale: float = 0.15, brightness: float = 0.2,
                  contrast: float = 0.2, saturation: float = 0.2, gamma: float = 0.2,
                  load_depth: bool | None = None, load_poses: bool | None = None):
         if snippet_length < 1 or snippet_length % 2 == 0:
@@ -229,6 +237,7 @@ class SnippetDataset(Dataset):
         self.snippet_length = snippet_length
         self.size = (int(size[0]), int(size[1]))
         self.augment = augment
+        self.hflip = bool(hflip)
         self.seed = int(seed)
         self.max_scale = max_scale
         self.jitter = dict(brightness=brightness, contrast=contrast, saturation=saturation, gamma=gamma)
@@ -269,7 +278,7 @@ class SnippetDataset(Dataset):
         if not 0 <= index < len(self):
             raise IndexError(f"index {index} out of range for {len(self)} snippets")
         s = self.samples[index]
-        frames, K = [], None
+        frames, K, flipped = [], None, False
         for p in s.image_paths:
             img, K = resize_with_intrinsics(self._read_frame(Path(p), s), s.K, self.size)
             frames.append(img)
@@ -277,6 +286,10 @@ class SnippetDataset(Dataset):
             g = self.generator(index)
             u = torch.rand(7, generator=g, dtype=torch.float64).tolist()  # fixed draw order
             frames, K = scale_crop(frames, K, 1.0 + self.max_scale * u[0], u[1], u[2])
+            flipped = self.hflip and torch.rand(1, generator=g, dtype=torch.float64).item() < 0.5
+            if flipped:
+                frames = [np.ascontiguousarray(f[:, ::-1]) for f in frames]
+                K = flip_intrinsics(K, self.size[1])
         imgs = torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2).float() / 255.0  # (N,3,H,W)
         if self.augment:
             j = self.jitter
@@ -292,7 +305,10 @@ class SnippetDataset(Dataset):
         if self.load_depth:
             item["depth"] = torch.from_numpy(np.asarray(s.depth(), dtype=np.float32))[None]
         if self.load_poses:
-            item["poses"] = torch.from_numpy(np.asarray(s.poses, dtype=np.float32))
+            poses = np.asarray(s.poses, dtype=np.float32)
+            if self.augment and flipped:
+                poses = _MIRROR @ poses @ _MIRROR
+            item["poses"] = torch.from_numpy(np.ascontiguousarray(poses))
         return item
 
     # ------------------------------------------------------------------------------------------------

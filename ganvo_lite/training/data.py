@@ -76,11 +76,11 @@ def build_train_set(cfg: Config):
     root, d = data_root(cfg), cfg.data
     if is_prepared(root):
         return PreparedSnippetDataset(root, "train", snippet_length=d.snippet_length, size=(d.height, d.width),
-                                      augment=d.augment, seed=cfg.train.seed, load_poses=False)
+                                      augment=d.augment, hflip=d.hflip, seed=cfg.train.seed, load_poses=False)
     klass = CachedSnippetDataset if d.cache_frames else SnippetDataset
     return klass.from_kitti_raw(root / "raw", root / d.train_split, snippet_length=d.snippet_length,
-                                         size=(d.height, d.width), augment=d.augment, seed=cfg.train.seed,
-                                         load_depth=False, load_poses=False)
+                                         size=(d.height, d.width), augment=d.augment, hflip=d.hflip,
+                                         seed=cfg.train.seed, load_depth=False, load_poses=False)
 
 
 def _subsample(n: int, cap: int) -> list[int]:
