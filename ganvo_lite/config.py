@@ -163,10 +163,17 @@ class Config:
             # data (300 steps at 128x416: abs_rel 1.19, L_g only 0.30); the GAN here is the mini preset's
             # measured form after a short L_g warm-up. Measured (miniature data, 128x416, batch 8): abs_rel
             # 0.475 / 0.374 / 0.302 at steps 100 / 200 / 300 (seed 0), 0.470 / 0.419 / 0.376 (seed 1);
-            # constant depth 0.489.
+            # constant depth 0.489 (lr 2e-4; with the lr below see there).
             cfg.loss.disc_input = "masked"
             cfg.loss.beta_scale = 0.02
             cfg.loss.gan_start_step = 100
+            # lr 5e-4, not SfMLearner's 2e-4 (the paper's printed 0.1 is a typo, so its value is unknown).
+            # Measured (miniature data, 128x416, batch 8, 300 steps, 1 thread, this GAN): abs_rel at steps
+            # 100 / 200 / 300 with 2e-4: 0.475 / 0.374 / 0.302 (seed 0), 0.470 / 0.419 / 0.376 (seed 1);
+            # with 5e-4: 0.423 / 0.320 / 0.307, 0.477 / 0.349 / 0.344, 0.427 / 0.312 / 0.246 (seeds 0-2);
+            # 1e-3: 0.466 / 0.318 / 0.326 (seed 1, not decreasing). Untested on real KITTI over 200k
+            # steps: --set train.lr=2e-4 gives SfMLearner's value.
+            cfg.train.lr = 5e-4
         return cfg
 
     # --- plain-python round trip (what checkpoints store) ---

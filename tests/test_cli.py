@@ -244,7 +244,7 @@ def test_lr_help_shows_the_presets_values(capsys):
     text = " ".join(capsys.readouterr().out.split())
     lr = {name: Config.preset(name).train.lr for name in ("mini", "kitti")}
     assert f"mini {lr['mini']:g}, kitti {lr['kitti']:g}" in text, text
-    assert lr["mini"] == 1e-3 and lr["kitti"] == 2e-4   # the values issue 13 found mis-stated
+    assert lr["mini"] == 1e-3 and lr["kitti"] == 5e-4   # issue 13 found them mis-stated; kitti's from issue 12
 
 
 # ---------------------------------------------------------------- file modes

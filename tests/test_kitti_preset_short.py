@@ -3,9 +3,16 @@
 Issue 12 asks that the kitti preset trained 300 steps on the miniature data at 128x416 improves steadily
 (held-out abs_rel at steps 100 / 200 / 300 decreasing, final <= 0.35) and that a test runs a short version
 of it. The full run is the coordinator's (2026-12-16, ``Config.preset("kitti")`` unchanged: 128x416, batch
-8, GAN from step 100; seed 0, 1 torch thread): abs_rel 0.475 / 0.374 / 0.302 at steps 100 / 200 / 300
-against 0.489 for a constant depth, ~12 minutes on one busy core. This test is the short version: the
-preset as ``Config.preset("kitti")`` defines it (its networks, lr 2e-4, Adam, and its GAN: masked D input,
+8, lr 5e-4, GAN from step 100; 1 torch thread), held-out abs_rel at steps 100 / 200 / 300 against 0.489 for a
+constant depth::
+
+    seed 0    0.423  0.320  0.307
+    seed 1    0.477  0.349  0.344
+    seed 2    0.427  0.312  0.246
+
+(~6.5 minutes each on one busy core; with the earlier lr 2e-4: 0.475 / 0.374 / 0.302 and 0.470 / 0.419 /
+0.376 for seeds 0 / 1, with 1e-3: 0.466 / 0.318 / 0.326 for seed 1). This test is the short version: the
+preset as ``Config.preset("kitti")`` defines it (its networks, lr 5e-4, Adam, and its GAN: masked D input,
 beta = 0.02 x the running E[L_g]/E[L_d], D on half-resolution images updated every 2nd step), on ONE torch
 thread (deterministic on a given CPU), with four changes:
 
@@ -15,46 +22,37 @@ thread (deterministic on a given CPU), with four changes:
   them, the whole stretch in which depth leaves the constant start;
 * validation on all 197 held-out depth frames at steps 80 / 160 / 240, depth only.
 
-Why not 128x416: the preset's lr (2e-4) needs ~120 steps before depth leaves the constant start, and a
-128x416 step costs ~0.73 s. Measured by the previous version of this test (128x416, batch 4, GAN from step
-25, 64 held-out frames, 1 thread; constant depth 0.482)::
+Why not 128x416: a 128x416 step costs ~0.73 s and depth leaves the constant start only after ~100 steps, so
+the full-size run needs its 300 steps (~4 minutes), too long for the suite. At 64x208 a step costs ~0.30 s.
+Measured (2026-12-16, this test's configuration with the preset's lr 5e-4, 1 thread, held-out abs_rel on
+197 frames; constant depth 0.489; validation does not change a run, so runs validated every 20 steps are the
+runs this test makes)::
 
-    step                      40     50     80    100    120    150    160    200    240    250    300
-    seed 0                 0.489      -  0.481  0.469  0.483      -  0.444  0.414  0.401      -  0.359
-    seed 1                     -  0.486      -  0.482      -  0.441      -  0.451      -  0.406  0.385
-    seed 0, ATEN default       -  0.488      -  0.467      -  0.439      -  0.439      -  0.395  0.380
-
-so that needs 300 steps (~4 minutes), too long for the suite; a higher lr spiked at that size (seed 0:
-lr 1e-3 0.484 / 1.029 / 0.500 at steps 40 / 80 / 120, lr 5e-4 0.485 / 0.667 / 0.467).
-
-At 64x208 depth leaves the constant start at about the same step (~100-120), but a step costs ~0.30 s.
-Measured (2026-12-16, this test's configuration, 1 thread, held-out abs_rel on 197 frames; constant depth
-0.489; validation does not change a run, so runs validated every 10 steps are the runs this test makes)::
-
-    step                      80    100    120    150    160    170    200    220    240   final/const
-    seed 0                 0.478  0.480  0.445  0.407  0.412  0.433  0.390  0.374  0.368      0.75
-    seed 1                 0.482  0.485  0.477  0.450  0.430  0.434  0.416  0.400  0.375      0.77
-    seed 2                 0.483  0.474  0.462  0.441  0.426  0.470  0.398  0.406  0.364      0.74
-    seed 0, ATEN default   0.477  0.481  0.447  0.407  0.412  0.417  0.409  0.365  0.371      0.76
+    step                      60     80    100    120    140    160    180    200    220    240   final/const
+    seed 0                 0.486  0.500  0.404  0.409  0.431  0.341  0.311  0.319  0.337  0.291      0.60
+    seed 1                 0.480  0.485  0.451  0.429  0.390  0.395  0.364  0.390  0.345  0.316      0.65
+    seed 2                 0.485  0.484  0.457  0.410  0.339  0.409  0.358  0.323  0.310  0.324      0.66
+    seed 0, ATEN default   0.476  0.535  0.410  0.410  0.439  0.361  0.339  0.304  0.318  0.300      0.61
 
 (ATEN default: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it.)
-Between points 10-50 steps apart abs_rel is not monotone (seed 2: 0.426 at 160, 0.470 at 170; seed 0,
-ATEN default: 0.407 at 150, 0.409 at 200), which is why the points are 80 steps apart; at 80 / 160 / 240
-the smallest measured decrease is 0.041. Fewer steps do not work: at 70 / 140 / 210 seed 1 gives 0.476 /
-0.474 / 0.404, and batch 2 (300 steps, seed 0) was noisier (0.484 at 100, 0.460 at 200, 0.479 at 225).
-Cost: 240 steps x 0.28-0.31 s (process CPU time per step of the three seeds, measured on the busy shared
-machine, about the wall time on one quiet core) + 3 validations x ~1.1 s + ~2 s to build the validation
-set and the trainer: ~75 s. Measured for this file alone (seed 0, busy machine): ``pytest`` used 79 s of
-CPU time (user + sys, /usr/bin/time; ~5 s of it interpreter start, imports and collection) and reported
-76 s for the test call.
+Between points 20-40 steps apart abs_rel is not monotone (seed 2: 0.339 at 140, 0.409 at 160; seed 0: 0.311
+at 180, 0.337 at 220), which is why the points are 80 steps apart; at 80 / 160 / 240 the smallest measured
+decrease is 0.050. With the earlier lr 2e-4 the same configuration ended at 0.364-0.375 (0.74-0.77x
+constant) and the smallest decrease was 0.041; fewer steps did not work there (at 70 / 140 / 210 seed 1 gave
+0.476 / 0.474 / 0.404), and batch 2 (300 steps, seed 0) was noisier.
+
+Cost: 240 steps x 0.28-0.31 s (process CPU time per step, measured on the busy shared machine, about the
+wall time on one quiet core) + 3 validations x ~1.1 s + ~2 s to build the validation set and the trainer:
+~75 s.
 
 What fails it: the paper-literal GAN at the same size, batch and steps (``loss.disc_input=filled``,
 ``loss.beta_scale=1.0``, ``loss.gan_start_step=0``, ``loss.disc_downsample=1``, ``loss.disc_every=1``;
-seed 0): abs_rel 0.481 / 0.828 / 0.715 at steps 80 / 160 / 240 (up, then 1.46x constant depth; it peaked
-at 1.083 at step 180; 0.53 s a step). A GAN that never switches on fails the activity checks below (no
-``l_adv``, D unchanged).
+seed 0, lr 2e-4): abs_rel 0.481 / 0.828 / 0.715 at steps 80 / 160 / 240 (up, then 1.46x constant depth; it
+peaked at 1.083 at step 180; 0.53 s a step). A GAN that never switches on fails the activity checks below
+(no ``l_adv``, D unchanged).
+
 Asserted: abs_rel decreases from each validation to the next and ends at most :data:`FINAL_RATIO_MAX`
-x the constant-depth baseline's (measured 0.74-0.77 in the four runs above); D really trained: from step
+x the constant-depth baseline's (measured 0.60-0.66 in the four runs above); D really trained: from step
 ``GAN_START + 1`` on every logged step has a finite positive adversarial term, beta > 0 and D's
 accuracies, every 2nd step a D loss, and D's weights moved.
 """
@@ -74,7 +72,7 @@ STEPS = 240
 BATCH = 4               #: the preset: 8
 GAN_START = 25          #: D and L_d from this step on (the preset: 100)
 VAL_EVERY = 80          #: validations at steps 80, 160, 240
-FINAL_RATIO_MAX = 0.85  #: final abs_rel / constant-depth abs_rel (measured 0.74-0.77)
+FINAL_RATIO_MAX = 0.75  #: final abs_rel / constant-depth abs_rel (measured 0.60-0.66)
 
 
 def test_kitti_preset_learns_steadily_with_the_gan_on(tmp_path, mini_root):

@@ -57,7 +57,7 @@ def test_config_round_trip_and_presets():
     mini, kitti = Config.preset("mini"), Config.preset("kitti")
     assert (mini.data.height, mini.data.width) == (64, 208)
     assert (kitti.data.height, kitti.data.width, kitti.train.batch_size) == (128, 416, 8)
-    assert (kitti.train.adam_beta1, kitti.train.adam_beta2, kitti.train.lr) == (0.9, 0.999, 2e-4)
+    assert (kitti.train.adam_beta1, kitti.train.adam_beta2, kitti.train.lr) == (0.9, 0.999, 5e-4)
     with pytest.raises(ValueError, match="unknown field"):
         Config.from_dict({**mini.to_dict(), "loss": {"no_such_switch": 1}})
     with pytest.raises(ValueError, match="preset"):
