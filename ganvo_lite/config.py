@@ -153,6 +153,12 @@ class Config:
             cfg.loss.gan_start_step = 300
             cfg.loss.smoothness_weight = 1e-3  # edge-aware smoothness: 0.24 vs 0.28 abs_rel at 600 steps
             cfg.data.cache_frames = True      # the whole miniature dataset fits in memory
+            # Left-right mirrored snippets (issue 11). Without them the net kept a one-sided yaw bias
+            # (-0.12 to -0.14 deg/frame on 09 / 10, ~-100 deg over a route) and a sideways lean of the
+            # direction of travel. Measured (1000 steps, 1 thread, seeds 0-2, held-out 09 + 10): yaw corr
+            # 0.91-0.97 (without: 0.77-0.91), 5-frame ATE 0.037-0.041 (0.040-0.072; straight prior 0.039),
+            # worst heading drift 9-18 % (15-29 %), abs_rel 0.212-0.224 (0.210-0.237).
+            cfg.data.hflip = True
         if name == "kitti":
             # D's cost (issue 12.5): side by side in one process (batch 4, 128x416, 1 thread), a step with the
             # paper's full-resolution D took 5.1 s against 1.0 s without the GAN; D on the image average-pooled

@@ -31,17 +31,26 @@ from ganvo_lite.training import Trainer
 from ganvo_lite.training.data import build_val_sets
 from ganvo_lite.training.validation import validate
 
-#: variant name -> ``--set`` overrides of the mini preset (README's table rows)
+#: variant name -> ``--set`` overrides of the mini preset (README's table rows). The GAN rows were measured
+#: before the preset mirrored its training snippets (issue 11), so they carry ``data.hflip=false``.
+_NO_FLIP = ["data.hflip=false"]
 VARIANTS = {
-    "off": ["loss.gan=false"],
-    "default": [],                                   # masked D, beta 0.02 x running ratio, from step 300
-    "cond": ["loss.disc_condition=source"],          # D judges (source, target) pairs
-    "filled": ["loss.disc_input=filled"],            # the paper's D input: out-of-view pixels = real target
-    "frozen": ["loss.beta_rule=frozen"],             # the paper's beta rule (measured, then fixed)
-    "sn": ["loss.disc_spectral_norm=true"],
-    "fm": ["loss.feature_matching=true"],
-    "literal": ["loss.disc_input=filled", "loss.beta_rule=frozen", "loss.beta_scale=1.0", "loss.gan_start_step=0"],
-    "pose5": ["data.snippet_length=5"],              # pose net and loss on 5-frame snippets
+    "off": ["loss.gan=false"] + _NO_FLIP,
+    "default": [] + _NO_FLIP,                        # masked D, beta 0.02 x running ratio, from step 300
+    "cond": ["loss.disc_condition=source"] + _NO_FLIP,  # D judges (source, target) pairs
+    "filled": ["loss.disc_input=filled"] + _NO_FLIP,    # the paper's D input: out-of-view pixels = real target
+    "frozen": ["loss.beta_rule=frozen"] + _NO_FLIP,     # the paper's beta rule (measured, then fixed)
+    "sn": ["loss.disc_spectral_norm=true"] + _NO_FLIP,
+    "fm": ["loss.feature_matching=true"] + _NO_FLIP,
+    "literal": ["loss.disc_input=filled", "loss.beta_rule=frozen", "loss.beta_scale=1.0",
+                "loss.gan_start_step=0"] + _NO_FLIP,
+    "pose5": ["data.snippet_length=5"] + _NO_FLIP,    # pose net and loss on 5-frame snippets
+    # the pose round of issue 11: the preset as it is now (mirrored snippets), and variants of it
+    "hflip": [],                                     # the mini preset
+    "hflip_off": ["loss.gan=false"],
+    "hflip_ssim": ["loss.ssim_weight=0.85"],
+    "hflip_minrep": ["loss.min_reprojection=true"],
+    "hflip_wide": ["model.pose_channels=16,32,64,128,256,256,256"],  # the kitti preset's pose CNN widths
 }
 
 
@@ -73,7 +82,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if args.list:
         for k, v in VARIANTS.items():
-            print(f"{k:<9} {' '.join(v) or '(the mini preset)'}")
+            print(f"{k:<13} {' '.join(v) or '(the mini preset)'}")
         return
     configure_torch(1)
     out = Path(args.out)
