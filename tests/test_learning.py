@@ -5,43 +5,41 @@ Budget: a fixed number of steps on ONE torch thread (deterministic on a given CP
 on an idle 2-core machine.
 
 What this preset reaches is a distribution, not a number: training is chaotic, so a different seed, thread
-count or floating-point rounding anywhere (e.g. another helper's equivalent rewrite of the warp) lands
-elsewhere. Measured with this preset on the miniature dataset mini-4 (09/10 = 820/760-frame routes;
-training drives unchanged), 1000 steps, 1 thread, ``python -m ganvo_lite train --preset mini --max-steps
-1000 --set train.threads=1 --set train.seed=S`` (2026-12-16). The preset now trains with the GAN term on
-(masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12) and separate pose output scales
-(rotation 0.1, translation 0.01; issue 11):
+count or floating-point rounding anywhere lands elsewhere. Measured with this preset on the miniature dataset
+mini-4 (09/10 = 820/760-frame routes), 1000 steps, 1 thread (2026-12-16). The preset trains with the GAN term
+on (masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12), separate pose output scales
+(rotation 0.1, translation 0.01) and half its training snippets mirrored left-right (``data.hflip``; issue 11).
+"train" = ``python -m ganvo_lite train --preset mini --max-steps 1000 --set train.threads=1`` (this test's
+run: the committed checkpoint); "ablation" = the runs of ``data/results/ablation.json`` (variant ``hflip``;
+their runner initialised D separately, so they split from "train" at step 300, when D switches on):
 
-=====  =======  ========  =========  ====================  ========================
-seed   abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  heading drift 09 / 10 (%)
-=====  =======  ========  =========  ====================  ========================
-0      0.237    0.876     0.647      0.045                 25 / 19
-1      0.234    0.820     0.487      0.069                 23 / 14
-2      0.211    0.867     0.613      0.072                 19 / 9
-3      0.220    0.874     0.546      0.045                 28 / 19
-=====  =======  ========  =========  ====================  ========================
+=====================  =======  ========  =========  ====================  ======================
+run                    abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  worst heading drift (%)
+=====================  =======  ========  =========  ====================  ======================
+train, seed 0          0.223    0.916     0.692      0.0350                13
+ablation, seed 0       0.223    0.908     0.704      0.0369                12
+ablation, seed 1       0.212    0.965     0.780      0.0414                 9
+ablation, seed 2       0.224    0.952     0.716      0.0393                18
+ablation, seed 3       0.217    0.924     0.550      0.0386                18
+ablation, seed 0, ATEN 0.237    0.886     0.599      0.0377                16
+=====================  =======  ========  =========  ====================  ======================
 
-The same seed-0 run with torch's portable kernels (``ATEN_CPU_CAPABILITY=default``, as another CPU may
-run it): abs_rel 0.280 (log-depth spread 0.37), yaw corr 0.890, yaw ratio 0.554, ATE 0.043 — a different
-draw of the same distribution, so the depth bound below is 0.30, not issue 5's 0.25.
-(constant depth abs_rel 0.489; straight constant-speed ATE 0.039; untrained pose net ATE 1.27-1.32.
-The same preset with the GAN off, seeds 0-3: abs_rel 0.226 / 0.234 / 0.206 / 0.217, yaw corr 0.923 /
-0.733 / 0.918 / 0.884, yaw ratio 0.672 / 0.503 / 0.671 / 0.523, ATE 0.042 / 0.084 / 0.069 / 0.048.
-One output scale 0.01 for translation and rotation (the old preset, GAN off): seeds 0 / 1 / 2 yaw ratio
-0.23 / 0.47 / 0.34, yaw corr 0.83 / 0.94 / 0.85, ATE 0.084 / 0.090 / 0.088.)
-Issue 11 asks for a yaw correlation >= 0.8 and an ATE below the constant-speed prior: every seed's ATE
-misses the second (the prior is very good on the long straight stretches; the nets beat it on turns,
-0.057 vs 0.107 on 09 for a GAN-off seed 0, and lose on straights, 0.035 vs 0.020), and the GAN-off seed 1
-(0.733) the first, so this test asserts what every run met instead:
+(ATEN: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it. Constant depth
+abs_rel 0.489; straight constant-speed ATE 0.0393; untrained pose net ATE 1.27-1.32. Before the mirrored
+snippets the same preset gave yaw corr 0.82-0.88 and ATE 0.045-0.072 over seeds 0-3, and the portable-kernel
+seed-0 run abs_rel 0.280, which is why the depth bound is 0.30.)
+
+Issue 11 asks for a yaw correlation >= 0.8 (every run meets it) and an ATE below the constant-speed prior:
+three of the six runs are below it, one equal (0.0393) and one above (0.0414, 1.05x), so that bound is not
+asserted; this test asserts what every run met, with a margin:
 
 * depth abs_rel (Garg crop, cap 80 m, median-scaled) <= 0.30 and <= 0.62x the constant-median-depth
-  baseline (measured 0.206-0.280 over the nine runs above: issue 5's 0.25 is not met
-  by every run); no depth collapse (held-out log-depth spread above the threshold; 0.37 in the ATEN run);
-* pose: pooled per-frame yaw correlation >= 0.7; yaw-spread ratio (predicted / true) >= 0.45 (turns
-  at least about half their true size; the one-scale net's seeds 0 and 2 and the committed model fail it,
-  its seed 1 passes: the two distributions overlap);
-  5-frame ATE (3-frame windows chained) at most half that of the untrained net and at most 2.5x the
-  straight constant-speed prior.
+  baseline (measured 0.212-0.237, <= 0.49x); no depth collapse (held-out log-depth spread above the
+  collapse threshold);
+* pose: pooled per-frame yaw correlation >= 0.8 (measured 0.886-0.965); yaw-spread ratio (predicted / true)
+  >= 0.45 (0.55-0.78; one output scale gave 0.23-0.47); the worse route's worst heading drift <= 30 % of its
+  total turning (8.9-18.5 %; without mirrored snippets 15-29 %); 5-frame ATE (3-frame windows chained) at
+  most half that of the untrained net and at most 1.25x the straight constant-speed prior (0.89-1.05x).
 """
 import math
 
@@ -54,11 +52,12 @@ from ganvo_lite.training.validation import baselines, validate
 #: optimiser steps of the test run (mini preset, 64x208, batch 4): ~0.21 s each on 1 thread
 STEPS = 1000
 
-ABS_REL_MAX = 0.30      #: held-out abs_rel (measured 0.206-0.237 here, 0.280 with ATEN_CPU_CAPABILITY=default)
-ABS_REL_RATIO_MAX = 0.62  #: abs_rel / the constant-median-depth baseline's (measured 0.42-0.57)
-YAW_CORR_MIN = 0.7      #: pooled per-frame yaw correlation (measured 0.82-0.88 GAN on, 0.73-0.92 off; issue 11 asks 0.8)
-YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.49-0.67; one output scale: 0.23-0.47)
-ATE_PRIOR_MAX = 2.5     #: 5-frame ATE / straight constant-speed prior's (measured 1.07-2.14; issue 11 asks < 1)
+ABS_REL_MAX = 0.30      #: held-out abs_rel (measured 0.212-0.237; 0.280 once with portable kernels)
+ABS_REL_RATIO_MAX = 0.62  #: abs_rel / the constant-median-depth baseline's (measured 0.43-0.49)
+YAW_CORR_MIN = 0.8      #: pooled per-frame yaw correlation (measured 0.886-0.965; issue 11's bound)
+YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.55-0.78; one output scale: 0.23-0.47)
+ATE_PRIOR_MAX = 1.25    #: 5-frame ATE / straight constant-speed prior's (measured 0.89-1.05; issue 11 asks < 1)
+HEADING_DRIFT_MAX = 30.0  #: worst heading drift, % of the route's turning, worse route (measured 8.9-18.5)
 
 
 def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
@@ -90,3 +89,4 @@ def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
     assert metrics["yaw_ratio"] >= YAW_RATIO_MIN, report
     assert metrics["ate"] <= 0.5 * untrained["ate"], report
     assert metrics["ate"] <= ATE_PRIOR_MAX * prior["ate"], report
+    assert metrics["heading_drift_pct_max"] <= HEADING_DRIFT_MAX, report
