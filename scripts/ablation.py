@@ -3,7 +3,9 @@
 Each run trains the ``mini`` preset from scratch for ``--steps`` steps on ONE torch thread (validation only at the
 end), then validates on the held-out data of the same dataset root, and appends one JSON line to ``--out``:
 ``{"tag", "data", "seed", "sets", "step", "wall_s", <every metric of training.validation.validate>}``.
-``data/results/ablation.json`` (read by notebook 05) holds the runs of 2026-12-16 made this way.
+``data/results/ablation.json`` (read by notebook 05) holds the runs of 2026-12-16 made with this recipe by a runner
+that initialised D separately from the other networks: this script (D from ``build_models``, as ``train``) repeats
+such a run exactly up to ``loss.gan_start_step`` and is another draw of the same distribution after it.
 
 Usage::
 

@@ -11,7 +11,8 @@ on (masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12), sepa
 (rotation 0.1, translation 0.01) and half its training snippets mirrored left-right (``data.hflip``; issue 11).
 "train" = ``python -m ganvo_lite train --preset mini --max-steps 1000 --set train.threads=1`` (this test's
 run: the committed checkpoint); "ablation" = the runs of ``data/results/ablation.json`` (variant ``hflip``;
-their runner initialised D separately, so they split from "train" at step 300, when D switches on):
+their runner initialised D separately, so they split from "train" at step 300, when D switches on);
+"demo" = ``python -m ganvo_lite demo`` (the same preset and steps on 2 threads):
 
 =====================  =======  ========  =========  ====================  ======================
 run                    abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  worst heading drift (%)
@@ -22,6 +23,7 @@ ablation, seed 1       0.212    0.965     0.780      0.0414                 9
 ablation, seed 2       0.224    0.952     0.716      0.0393                18
 ablation, seed 3       0.217    0.924     0.550      0.0386                18
 ablation, seed 0, ATEN 0.237    0.886     0.599      0.0377                16
+demo, seed 0, 2 thr.   0.216    0.897     0.619      0.0359                28
 =====================  =======  ========  =========  ====================  ======================
 
 (ATEN: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it. Constant depth
@@ -30,15 +32,15 @@ snippets the same preset gave yaw corr 0.82-0.88 and ATE 0.045-0.072 over seeds 
 seed-0 run abs_rel 0.280, which is why the depth bound is 0.30.)
 
 Issue 11 asks for a yaw correlation >= 0.8 (every run meets it) and an ATE below the constant-speed prior:
-three of the six runs are below it, one equal (0.0393) and one above (0.0414, 1.05x), so that bound is not
+five of the seven runs are below it, one equal (0.0393) and one above (0.0414, 1.05x), so that bound is not
 asserted; this test asserts what every run met, with a margin:
 
 * depth abs_rel (Garg crop, cap 80 m, median-scaled) <= 0.30 and <= 0.62x the constant-median-depth
   baseline (measured 0.212-0.237, <= 0.49x); no depth collapse (held-out log-depth spread above the
   collapse threshold);
 * pose: pooled per-frame yaw correlation >= 0.8 (measured 0.886-0.965); yaw-spread ratio (predicted / true)
-  >= 0.45 (0.55-0.78; one output scale gave 0.23-0.47); the worse route's worst heading drift <= 30 % of its
-  total turning (8.9-18.5 %; without mirrored snippets 15-29 %); 5-frame ATE (3-frame windows chained) at
+  >= 0.45 (0.55-0.78; one output scale gave 0.23-0.47); the worse route's worst heading drift <= 40 % of its
+  total turning (8.9-27.7 %; without mirrored snippets 15-29 %); 5-frame ATE (3-frame windows chained) at
   most half that of the untrained net and at most 1.25x the straight constant-speed prior (0.89-1.05x).
 """
 import math
@@ -57,7 +59,7 @@ ABS_REL_RATIO_MAX = 0.62  #: abs_rel / the constant-median-depth baseline's (mea
 YAW_CORR_MIN = 0.8      #: pooled per-frame yaw correlation (measured 0.886-0.965; issue 11's bound)
 YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.55-0.78; one output scale: 0.23-0.47)
 ATE_PRIOR_MAX = 1.25    #: 5-frame ATE / straight constant-speed prior's (measured 0.89-1.05; issue 11 asks < 1)
-HEADING_DRIFT_MAX = 30.0  #: worst heading drift, % of the route's turning, worse route (measured 8.9-18.5)
+HEADING_DRIFT_MAX = 40.0  #: worst heading drift, % of the route's turning, worse route (measured 8.9-27.7)
 
 
 def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
