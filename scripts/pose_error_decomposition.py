@@ -54,8 +54,7 @@ def main(argv=None) -> None:
         ng, npred = np.linalg.norm(tg, axis=1), np.linalg.norm(tp, axis=1)
         direction = tp / npred[:, None]
         scale = np.median(ng) / np.median(npred)
-        straight = combine(np.tile(np.eye(4), (len(rg), 1, 1)), np.tile([0.0, 0.0, 1.0], (len(rg), 1)))
-        rows = {"predicted": rp, "straight constant speed": straight,
+        rows = {"predicted": rp, "straight constant speed": ev.relative_poses(ev.constant_velocity_baseline(len(gt))),
                 "true rotation + predicted translation": combine(rg, tp),
                 "predicted rotation + true translation": combine(rp, tg),
                 "predicted rotation + predicted direction x true length": combine(rp, direction * ng[:, None]),

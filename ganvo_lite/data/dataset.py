@@ -223,8 +223,8 @@ class SnippetDataset(Dataset):
     """
 
     def __init__(self, samples: Sequence[Snippet], snippet_length: int = 3, size: tuple[int, int] = (128, 416),
-                 augment: bool = False, *, hflip: bool = False, seed: int = 0, max_scale: float = 0.15, brightness: float = 0.2,
-                 contrast: float = 0.2, saturation: float = 0.2, gamma: float = 0.2,
+                 augment: bool = False, *, hflip: bool = False, seed: int = 0, max_scale: float = 0.15,
+                 brightness: float = 0.2, contrast: float = 0.2, saturation: float = 0.2, gamma: float = 0.2,
                  load_depth: bool | None = None, load_poses: bool | None = None):
         if snippet_length < 1 or snippet_length % 2 == 0:
             raise ValueError(f"snippet_length must be odd and >= 1, got {snippet_length}")
@@ -306,7 +306,7 @@ class SnippetDataset(Dataset):
             item["depth"] = torch.from_numpy(np.asarray(s.depth(), dtype=np.float32))[None]
         if self.load_poses:
             poses = np.asarray(s.poses, dtype=np.float32)
-            if self.augment and flipped:
+            if flipped:
                 poses = _MIRROR @ poses @ _MIRROR
             item["poses"] = torch.from_numpy(np.ascontiguousarray(poses))
         return item

@@ -74,13 +74,12 @@ class CachedSnippetDataset(SnippetDataset):
 def build_train_set(cfg: Config):
     """The training snippets of ``cfg.data`` (see the module docstring)."""
     root, d = data_root(cfg), cfg.data
+    common = dict(snippet_length=d.snippet_length, size=(d.height, d.width), augment=d.augment, hflip=d.hflip,
+                  seed=cfg.train.seed, load_poses=False)
     if is_prepared(root):
-        return PreparedSnippetDataset(root, "train", snippet_length=d.snippet_length, size=(d.height, d.width),
-                                      augment=d.augment, hflip=d.hflip, seed=cfg.train.seed, load_poses=False)
+        return PreparedSnippetDataset(root, "train", **common)
     klass = CachedSnippetDataset if d.cache_frames else SnippetDataset
-    return klass.from_kitti_raw(root / "raw", root / d.train_split, snippet_length=d.snippet_length,
-                                         size=(d.height, d.width), augment=d.augment, hflip=d.hflip,
-                                         seed=cfg.train.seed, load_depth=False, load_poses=False)
+    return klass.from_kitti_raw(root / "raw", root / d.train_split, load_depth=False, **common)
 
 
 def _subsample(n: int, cap: int) -> list[int]:
