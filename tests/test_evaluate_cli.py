@@ -167,3 +167,18 @@ def test_evaluate_cli_with_explicit_kitti_roots(tiny_root, checkpoint, tmp_path,
     assert json.loads((out / "depth_results.json").read_text())["num_images"] == 2
     assert list(json.loads((out / "pose_results.json").read_text())["sequences"]) == ["09"]
     assert (out / "trajectories" / "tum_gt" / "09.txt").is_file()
+
+
+def test_evaluate_cli_refine_steps_adds_the_refined_rows(tiny_root, checkpoint, tmp_path, capsys):
+    out = tmp_path / "eval_refined"
+    assert main(["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_root), "--task", "pose",
+                 "--sequences", "09", "--out", str(out), "--refine-steps", "3", "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    assert "photometric refinement (3 steps at 2x; not GANVO)" in text and "not part of GANVO" in text
+    seq = json.loads((out / "pose_results.json").read_text())["sequences"]["09"]
+    assert seq["refined"]["steps"] == 3 and seq["refined"]["scale"] == 2 and seq["refined"]["ate"]["num_snippets"] == ODO_FRAMES - 4
+    assert np.isfinite(seq["refined"]["ate"]["mean"])
+    # refinement moves the poses: the refined trajectory is not the net's
+    net = ev.read_kitti_trajectory(out / "trajectories" / "kitti" / "09.txt")
+    refined = ev.read_kitti_trajectory(out / "trajectories" / "kitti_refined" / "09.txt")
+    assert refined.shape == net.shape and not np.allclose(refined, net)

@@ -50,6 +50,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--odometry-root", type=Path, default=None, help="pose: KITTI odometry root (default <data>/odometry)")
     p.add_argument("--sequences", default="09,10", help="pose: comma-separated odometry sequences (default 09,10)")
     p.add_argument("--ate-length", type=int, default=None, help="frames per ATE snippet (default 5, Table I)")
+    p.add_argument("--refine-steps", type=int, default=0,
+                   help="pose: also report the net's poses refined by this many Adam steps on the photometric loss "
+                        "with the model's depth (ganvo_lite.refinement; not part of GANVO; 0 = off)")
+    p.add_argument("--refine-scale", type=int, default=2,
+                   help="pose refinement on the frames at this many times the network's input size (default 2: "
+                        "finer pixels pin the sideways motion down better; 1 = the network's size, 4x cheaper)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/evaluate/<checkpoint name>)")
     p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
     p.add_argument("--batch-size", type=int, default=8)
@@ -159,13 +165,19 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
     from ..data.dataset import SnippetDataset
     from ..data.odometry import OdometrySequence
 
+    if args.refine_steps < 0 or args.refine_scale < 1:
+        raise ValueError(f"--refine-steps must be >= 0 and --refine-scale >= 1, got {args.refine_steps} and "
+                         f"{args.refine_scale}")
     odo_root = args.odometry_root or root / "odometry"
     size = (cfg.data.height, cfg.data.width)
     L, N = int(cfg.data.snippet_length), int(args.ate_length)
     seqs = [s.strip() for s in args.sequences.split(",") if s.strip()]
-    flat, base_rows = {}, {}
+    flat, flat_refined, base_rows = {}, {}, {}
     ours = f"ours ({args.checkpoint.stem})" + (f", {L}-frame windows chained" if L != N else "")
+    refined_row = (f"ours + photometric refinement ({args.refine_steps} steps at {args.refine_scale}x; "
+                   "not GANVO)")
     per_seq, table = {}, {ours: {}, **({f"ours, net on {N}-frame snippets": {}} if L != N else {}),
+                          **({refined_row: {}} if args.refine_steps > 0 else {}),
                           "constant speed, straight (baseline)": {}, "zero motion (baseline)": {}}
     for name in seqs:
         seq = OdometrySequence(odo_root, name)
@@ -210,12 +222,31 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
             table[f"ours, net on {N}-frame snippets"][seq.name] = m["details"]["ate_direct"]
         table["constant speed, straight (baseline)"][seq.name] = ate_cv
         table["zero motion (baseline)"][seq.name] = ate_zero
+        curves = {"ours (scale-aligned)": aligned}
+        if args.refine_steps > 0:
+            # imported on use, not at the top: building --help must not load torch / the library
+            from .. import refinement
+
+            k = int(args.refine_scale)
+            big = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=1,
+                                                     size=(k * size[0], k * size[1]), load_poses=False)
+            refined = refinement.refine_pose_vectors(models["depth"], inference.FrameSource(big), vecs, big[0]["K"],
+                                                     steps=args.refine_steps, depth_size=size)
+            mr = ev.sequence_pose_measures(gt, ev.snippet_poses_from_vectors(refined), None, N)
+            flat_refined.update({f"{k}_{seq.name}": mr[k] for k in ev.POSE_MEASURES if k != "ate_direct"})
+            table[refined_row][seq.name] = mr["details"]["ate"]
+            per_seq[seq.name]["refined"] = {
+                "steps": args.refine_steps, "scale": k, "ate": mr["details"]["ate"], "yaw": mr["details"]["yaw"],
+                "odometry": mr["details"]["odometry"], "rpe": mr["details"]["rpe"]}
+            ref_aligned = ev.align_trajectory(gt, mr["details"]["trajectory"], "scale")
+            ev.write_kitti_trajectory(out / "trajectories" / "kitti_refined" / f"{seq.name}.txt", ref_aligned)
+            curves["ours + refinement (scale-aligned)"] = ref_aligned
         if not args.no_figures:
             # imported on use, not at the top: building --help must not load torch / the library
             from ..viz import plot_trajectories
 
             cv = ev.align_trajectory(gt, ev.constant_velocity_baseline(M), "scale")
-            fig = plot_trajectories(gt, {"ours (scale-aligned)": aligned, "constant speed": cv},
+            fig = plot_trajectories(gt, {**curves, "constant speed": cv},
                                     title=f"sequence {seq.name}")
             _save_figure(fig, out / "figures" / f"trajectory_{seq.name}.png")
     names = list(per_seq)
@@ -225,6 +256,10 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
     print(ev.format_pose_table(flat, names, rows=base_rows,
                                title=f"Pose measures ({args.checkpoint.stem}; full trajectories chained from the "
                                      f"{L}-frame windows, t_err/r_err/RPE after one least-squares scale)"))
+    if flat_refined:
+        print(ev.format_pose_table(flat_refined, names,
+                                   title=f"Pose measures after {args.refine_steps} steps of photometric refinement at "
+                                         f"{args.refine_scale}x the input size (ganvo_lite.refinement; not part of GANVO)"))
     result = {
         "task": "pose", "checkpoint": str(args.checkpoint), "odometry_root": str(odo_root),
         "input_size": list(size), "pose_net_window": L, "ate_snippet_length": N,
@@ -244,6 +279,8 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
                          "frame 0); null with a note when the sequence is shorter than 100 m"),
             "rpe": "1-frame relative pose error after the same scale alignment",
             "gt_camera": "camera 2 (poses/<NN>.txt re-expressed for image_2)",
+            "refined": ("with --refine-steps: each window's poses moved by Adam from the net's output to lower the L1 "
+                        "view-reconstruction error with the model's depth (ganvo_lite.refinement); not GANVO"),
         },
         "sequences": per_seq,
         "paper_kitti": {k: {s: {"mean": m, "std": sd} for s, (m, sd) in v.items()} for k, v in ev.PAPER_ATE_ROWS.items()},
