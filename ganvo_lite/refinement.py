@@ -5,12 +5,12 @@ how far the network is from what its own training signal says (issue 11): for ea
 depth of the target is held fixed and the window's relative poses are moved, by a few Adam steps from the
 network's prediction, to lower the L1 view-reconstruction error of eq. 1 (finest scale, valid pixels only).
 
-Measured on the committed miniature model (held-out 09 / 10, 60 steps at 2x the network's size): at the
-network's own poses the error is 0.099 / 0.097 against 0.066 / 0.066 at the refined poses, the refined yaw
-correlates 0.98 / 0.99 with the truth (the net: 0.93 / 0.91) and t_err falls from 27 % to 5-6 % (seeds and
-details: README, ``scripts/pose_refinement.py``, ``data/results/pose_refinement.json``). What the loss pins
-down only weakly is the sideways direction of a step (a small yaw and a sideways shift move the image
-alike), so the 5-frame ATE improves less (to about 0.7x the straight prior). The refined pose is a
+Measured on the committed miniature model (held-out 09 / 10; 40 steps at the network's size, then 40 at
+2x): at the network's own poses the error is 0.099 / 0.097 against 0.066 / 0.066 at the refined poses, the
+refined yaw correlates 0.99 / 0.99 with the truth (the net: 0.93 / 0.91) and t_err falls from 27 % to 4 %
+(seeds and details: README, ``scripts/pose_refinement.py``, ``data/results/pose_refinement.json``). What the
+loss pins down only weakly is the sideways direction of a step (a small yaw and a sideways shift move the
+image alike), so the 5-frame ATE improves less (to 0.5-0.65x the straight prior). The refined pose is a
 diagnosis of the pose net's amortisation gap and a post-processing step, not a replacement for learning.
 
 Units: translations are in the depth net's units (monocular scale), so the step is taken on the
@@ -26,7 +26,7 @@ import torch.nn.functional as F
 from .geometry import inverse_warp_fused, pose_vec_to_mat
 from .inference import _device_of, resize_frames
 
-__all__ = ["window_photometric_error", "refine_window_poses", "refine_pose_vectors"]
+__all__ = ["window_photometric_error", "refine_window_poses", "downsample_views", "refine_pose_vectors"]
 
 
 def window_photometric_error(target: torch.Tensor, sources: list[torch.Tensor], depth: torch.Tensor,
@@ -51,12 +51,12 @@ def window_photometric_error(target: torch.Tensor, sources: list[torch.Tensor], 
 
 
 def refine_window_poses(target: torch.Tensor, sources: list[torch.Tensor], depth: torch.Tensor,
-                        vecs: torch.Tensor, K: torch.Tensor, steps: int = 60, lr_trans: float = 0.02,
-                        lr_rot: float = 1e-3) -> torch.Tensor:
+                        vecs: torch.Tensor, K: torch.Tensor, steps: int = 40, lr_trans: float = 0.02,
+                        lr_rot: float = 3e-3) -> torch.Tensor:
     """Adam on :func:`window_photometric_error` from ``vecs``; same shapes as there, returns ``(B, N-1, 6)``.
 
     ``lr_trans`` is per unit of the median initial step length (0.02 = 2 % of a step per iteration at
-    most), ``lr_rot`` in radians (1e-3 = 0.057 deg). Every window is independent (the error is a sum over
+    most), ``lr_rot`` in radians (3e-3 = 0.17 deg). Every window is independent (the error is a sum over
     windows), so a batch of windows refines as a batch.
     """
     vecs = vecs.detach().float()
@@ -73,8 +73,29 @@ def refine_window_poses(target: torch.Tensor, sources: list[torch.Tensor], depth
     return torch.cat([u * scale, r], -1).detach()
 
 
-def refine_pose_vectors(depth_net, frames, vecs, K, steps: int = 60, depth_size: tuple[int, int] | None = None,
-                        batch_size: int = 32, lr_trans: float = 0.02, lr_rot: float = 1e-3) -> np.ndarray:
+def downsample_views(images: list[torch.Tensor], depth: torch.Tensor, K: torch.Tensor, factor: int):
+    """Images ``(B, 3, H, W)``, depth ``(B, 1, H, W)`` and intrinsics ``(3, 3)`` at ``1/factor`` of the size
+    (area averages; ``factor = 1`` returns them unchanged).
+
+    The intrinsics follow pixel centres exactly: ``f' = f s``, ``c' = (c + 0.5) s - 0.5`` with ``s`` the
+    size ratio of each axis (``geometry.scale_intrinsics`` uses the literature's ``c' = c s``, a sub-pixel
+    difference that matters little there and is kept exact here, where the poses are fitted to the pixels).
+    """
+    if factor == 1:
+        return images, depth, K
+    H, W = depth.shape[-2:]
+    h, w = max(1, H // factor), max(1, W // factor)
+    sx, sy = w / W, h / H
+    K2 = K.clone()
+    K2[0, 0], K2[0, 1], K2[0, 2] = K[0, 0] * sx, K[0, 1] * sx, (K[0, 2] + 0.5) * sx - 0.5
+    K2[1, 1], K2[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
+    small = [F.interpolate(im, size=(h, w), mode="area") for im in images]
+    return small, F.interpolate(depth, size=(h, w), mode="area"), K2
+
+
+def refine_pose_vectors(depth_net, frames, vecs, K, steps: int = 40, depth_size: tuple[int, int] | None = None,
+                        levels: int = 2, batch_size: int = 32, lr_trans: float = 0.02,
+                        lr_rot: float = 3e-3) -> np.ndarray:
     """Refine the pose net's output over every window of a sequence (:func:`refine_window_poses`).
 
     Args:
@@ -85,7 +106,13 @@ def refine_pose_vectors(depth_net, frames, vecs, K, steps: int = 60, depth_size:
         vecs: ``(M-L+1, L-1, 6)`` from :func:`ganvo_lite.inference.predict_pose_vectors` (window k = frames
             k..k+L-1, target k+L//2).
         K: ``(3, 3)`` intrinsics at the size of ``frames``.
-        steps: Adam iterations per window (0 returns ``vecs`` unchanged).
+        steps: Adam iterations per window and level (0 returns ``vecs`` unchanged).
+        levels: coarse to fine: ``steps`` iterations at ``1/2^(levels-1)`` of the frames' size, then at each
+            finer level up to the full size. A coarse start widens the basin: where the net's yaw is 2-3 deg
+            off (a few windows in the turns of 09 / 10) a single level at 128x416 ended in a wrong minimum,
+            with a higher error than the true pose's; so did a rotation lr of 1e-3 (at most 1.7 deg in 30
+            steps: the sideways step made up the rest). Defaults chosen on those windows (2 levels, 40 steps
+            each, lr_rot 3e-3).
         depth_size: the depth network's input size ``(h, w)`` when ``frames`` are larger: each target is
             resized to it (``cv2.INTER_AREA``), and the depth upsampled (bilinear) back to the frames' size
             (``None``: the frames are at the network's size).
@@ -114,6 +141,9 @@ def refine_pose_vectors(depth_net, frames, vecs, K, steps: int = 60, depth_size:
                 small = resize_frames(list(win[:, c].cpu()), depth_size).to(device)
                 depth = F.interpolate(depth_net(small)[0], size=win.shape[-2:], mode="bilinear", align_corners=False)
         sources = [win[:, j] for j in range(L) if j != c]
-        v0 = torch.as_tensor(vecs[k0:k0 + len(ks)], dtype=torch.float32, device=device)
-        out.append(refine_window_poses(win[:, c], sources, depth, v0, K, steps, lr_trans, lr_rot).double().cpu())
+        v = torch.as_tensor(vecs[k0:k0 + len(ks)], dtype=torch.float32, device=device)
+        for level in reversed(range(int(levels))):
+            views, d, K_l = downsample_views([win[:, c]] + sources, depth, K, 2 ** level)
+            v = refine_window_poses(views[0], views[1:], d, v, K_l, steps, lr_trans, lr_rot)
+        out.append(v.double().cpu())
     return torch.cat(out).numpy()

@@ -174,7 +174,7 @@ def test_evaluate_cli_refine_steps_adds_the_refined_rows(tiny_root, checkpoint, 
     assert main(["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_root), "--task", "pose",
                  "--sequences", "09", "--out", str(out), "--refine-steps", "3", "--no-figures"]) == 0
     text = capsys.readouterr().out
-    assert "photometric refinement (3 steps at 2x; not GANVO)" in text and "not part of GANVO" in text
+    assert "photometric refinement (2x3 steps, up to 2x; not GANVO)" in text and "not part of GANVO" in text
     seq = json.loads((out / "pose_results.json").read_text())["sequences"]["09"]
     assert seq["refined"]["steps"] == 3 and seq["refined"]["scale"] == 2 and seq["refined"]["ate"]["num_snippets"] == ODO_FRAMES - 4
     assert np.isfinite(seq["refined"]["ate"]["mean"])

@@ -102,3 +102,16 @@ def test_rendered_source_is_the_target_for_the_identity_pose():
     assert torch.allclose(target, same, atol=1e-12)
     R = euler_to_matrix(torch.tensor([[0.0, 0.1, 0.0]], dtype=torch.float64))[0]
     assert not torch.allclose(target, render(torch.block_diag(R, torch.ones(1, dtype=torch.float64)))[0], atol=1e-3)
+
+
+def test_downsample_views_keeps_the_principal_point_at_the_image_centre():
+    # a centred principal point ((W-1)/2, (H-1)/2) must stay centred at half size: (31.5+0.5)/2-0.5 = 15.5 = (32-1)/2
+    imgs = [torch.rand(2, 3, H, W)]
+    small, depth, K2 = refinement.downsample_views(imgs, torch.ones(2, 1, H, W), K.float(), 2)
+    assert small[0].shape == (2, 3, H // 2, W // 2) and depth.shape == (2, 1, H // 2, W // 2)
+    assert K2[0, 2].item() == pytest.approx((W // 2 - 1) / 2) and K2[1, 2].item() == pytest.approx((H // 2 - 1) / 2)
+    assert K2[0, 0].item() == pytest.approx(F / 2) and K2[1, 1].item() == pytest.approx(F / 2)
+    # area averaging: each output pixel is the mean of its 2x2 block
+    assert torch.allclose(small[0][0, 0, 0, 0], imgs[0][0, 0, :2, :2].mean())
+    same = refinement.downsample_views(imgs, depth, K.float(), 1)
+    assert same[0] is imgs and same[2] is not None

@@ -51,8 +51,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sequences", default="09,10", help="pose: comma-separated odometry sequences (default 09,10)")
     p.add_argument("--ate-length", type=int, default=None, help="frames per ATE snippet (default 5, Table I)")
     p.add_argument("--refine-steps", type=int, default=0,
-                   help="pose: also report the net's poses refined by this many Adam steps on the photometric loss "
-                        "with the model's depth (ganvo_lite.refinement; not part of GANVO; 0 = off)")
+                   help="pose: also report the net's poses refined by this many Adam steps per level on the photometric "
+                        "loss with the model's depth (ganvo_lite.refinement; not part of GANVO; 0 = off; 40 = the "
+                        "measured setting)")
+    p.add_argument("--refine-levels", type=int, default=2, help="coarse-to-fine levels of the refinement (default 2)")
     p.add_argument("--refine-scale", type=int, default=2,
                    help="pose refinement on the frames at this many times the network's input size (default 2: "
                         "finer pixels pin the sideways motion down better; 1 = the network's size, 4x cheaper)")
@@ -165,17 +167,17 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
     from ..data.dataset import SnippetDataset
     from ..data.odometry import OdometrySequence
 
-    if args.refine_steps < 0 or args.refine_scale < 1:
-        raise ValueError(f"--refine-steps must be >= 0 and --refine-scale >= 1, got {args.refine_steps} and "
-                         f"{args.refine_scale}")
+    if args.refine_steps < 0 or args.refine_scale < 1 or args.refine_levels < 1:
+        raise ValueError(f"--refine-steps must be >= 0, --refine-scale and --refine-levels >= 1, got "
+                         f"{args.refine_steps}, {args.refine_scale} and {args.refine_levels}")
     odo_root = args.odometry_root or root / "odometry"
     size = (cfg.data.height, cfg.data.width)
     L, N = int(cfg.data.snippet_length), int(args.ate_length)
     seqs = [s.strip() for s in args.sequences.split(",") if s.strip()]
     flat, flat_refined, base_rows = {}, {}, {}
     ours = f"ours ({args.checkpoint.stem})" + (f", {L}-frame windows chained" if L != N else "")
-    refined_row = (f"ours + photometric refinement ({args.refine_steps} steps at {args.refine_scale}x; "
-                   "not GANVO)")
+    refined_row = (f"ours + photometric refinement ({args.refine_levels}x{args.refine_steps} steps, up to "
+                   f"{args.refine_scale}x; not GANVO)")
     per_seq, table = {}, {ours: {}, **({f"ours, net on {N}-frame snippets": {}} if L != N else {}),
                           **({refined_row: {}} if args.refine_steps > 0 else {}),
                           "constant speed, straight (baseline)": {}, "zero motion (baseline)": {}}
@@ -231,12 +233,13 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
             big = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=1,
                                                      size=(k * size[0], k * size[1]), load_poses=False)
             refined = refinement.refine_pose_vectors(models["depth"], inference.FrameSource(big), vecs, big[0]["K"],
-                                                     steps=args.refine_steps, depth_size=size)
+                                                     steps=args.refine_steps, depth_size=size,
+                                                     levels=args.refine_levels)
             mr = ev.sequence_pose_measures(gt, ev.snippet_poses_from_vectors(refined), None, N)
             flat_refined.update({f"{k}_{seq.name}": mr[k] for k in ev.POSE_MEASURES if k != "ate_direct"})
             table[refined_row][seq.name] = mr["details"]["ate"]
             per_seq[seq.name]["refined"] = {
-                "steps": args.refine_steps, "scale": k, "ate": mr["details"]["ate"], "yaw": mr["details"]["yaw"],
+                "steps": args.refine_steps, "levels": args.refine_levels, "scale": k, "ate": mr["details"]["ate"], "yaw": mr["details"]["yaw"],
                 "odometry": mr["details"]["odometry"], "rpe": mr["details"]["rpe"]}
             ref_aligned = ev.align_trajectory(gt, mr["details"]["trajectory"], "scale")
             ev.write_kitti_trajectory(out / "trajectories" / "kitti_refined" / f"{seq.name}.txt", ref_aligned)
@@ -258,8 +261,8 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
                                      f"{L}-frame windows, t_err/r_err/RPE after one least-squares scale)"))
     if flat_refined:
         print(ev.format_pose_table(flat_refined, names,
-                                   title=f"Pose measures after {args.refine_steps} steps of photometric refinement at "
-                                         f"{args.refine_scale}x the input size (ganvo_lite.refinement; not part of GANVO)"))
+                                   title=f"Pose measures after photometric refinement ({args.refine_levels} levels x "
+                                         f"{args.refine_steps} steps, up to {args.refine_scale}x the input size) (ganvo_lite.refinement; not part of GANVO)"))
     result = {
         "task": "pose", "checkpoint": str(args.checkpoint), "odometry_root": str(odo_root),
         "input_size": list(size), "pose_net_window": L, "ate_snippet_length": N,
