@@ -1,18 +1,19 @@
 """The mini preset learns depth and ego-motion: trained from scratch on the miniature dataset, evaluated on
 the held-out sequences (test drives 09/10, never seen in training).
 
-Budget: a fixed number of steps on ONE torch thread (deterministic on a given CPU), about 3.5 minutes
-on an idle 2-core machine.
+Budget: a fixed number of steps on TWO torch threads (deterministic on a given CPU and thread count), about
+2 minutes on an idle 2-core machine (one thread took ~3 minutes; the suite's 10-minute budget needed the minute).
 
 What this preset reaches is a distribution, not a number: training is chaotic, so a different seed, thread
 count or floating-point rounding anywhere lands elsewhere. Measured with this preset on the miniature dataset
-mini-4 (09/10 = 820/760-frame routes), 1000 steps, 1 thread (2026-12-16). The preset trains with the GAN term
-on (masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12), separate pose output scales
+mini-4 (09/10 = 820/760-frame routes), 1000 steps, 1 thread unless noted (2026-12-16). The preset trains with
+the GAN term on (masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12), separate pose output scales
 (rotation 0.1, translation 0.01) and half its training snippets mirrored left-right (``data.hflip``; issue 11).
-"train" = ``python -m ganvo_lite train --preset mini --max-steps 1000 --set train.threads=1`` (this test's
-run: the committed checkpoint); "ablation" = the runs of ``data/results/ablation.json`` (variant ``hflip``;
+"train" = ``python -m ganvo_lite train --preset mini --max-steps 1000 --set train.threads=1`` (the committed
+checkpoint; this test's run while it used 1 thread); "ablation" = the runs of ``data/results/ablation.json`` (variant ``hflip``;
 their runner initialised D separately, so they split from "train" at step 300, when D switches on);
-"demo" = ``python -m ganvo_lite demo`` (the same preset and steps on 2 threads):
+"demo" = ``python -m ganvo_lite demo`` (the same preset and steps on 2 threads: exactly this test's run since
+it moved to 2 threads, reproduced to the last digit):
 
 =====================  =======  ========  =========  ====================  ======================
 run                    abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  worst heading drift (%)
@@ -24,6 +25,7 @@ ablation, seed 2       0.224    0.952     0.716      0.0393                18
 ablation, seed 3       0.217    0.924     0.550      0.0386                18
 ablation, seed 0, ATEN 0.237    0.886     0.599      0.0377                16
 demo, seed 0, 2 thr.   0.216    0.897     0.619      0.0359                28
+demo, seed 0, 2, ATEN  0.223    0.893     0.661      0.0405                12
 =====================  =======  ========  =========  ====================  ======================
 
 (ATEN: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it. Constant depth
@@ -32,8 +34,8 @@ snippets the same preset gave yaw corr 0.82-0.88 and ATE 0.045-0.072 over seeds 
 seed-0 run abs_rel 0.280, which is why the depth bound is 0.30.)
 
 Issue 11 asks for a yaw correlation >= 0.8 (every run meets it) and an ATE below the constant-speed prior:
-five of the seven runs are below it, one equal (0.0393) and one above (0.0414, 1.05x), so that bound is not
-asserted; this test asserts what every run met, with a margin:
+five of the eight runs are below it, one equal (0.0393) and two above (0.0405 and 0.0414, 1.03x and 1.05x), so
+that bound is not asserted; this test asserts what every run met, with a margin:
 
 * depth abs_rel (Garg crop, cap 80 m, median-scaled) <= 0.30 and <= 0.62x the constant-median-depth
   baseline (measured 0.212-0.237, <= 0.49x); no depth collapse (held-out log-depth spread above the
@@ -51,7 +53,7 @@ from ganvo_lite.training import Trainer
 from ganvo_lite.training.data import build_val_sets
 from ganvo_lite.training.validation import baselines, validate
 
-#: optimiser steps of the test run (mini preset, 64x208, batch 4): ~0.21 s each on 1 thread
+#: optimiser steps of the test run (mini preset, 64x208, batch 4): ~0.12 s each on 2 threads
 STEPS = 1000
 
 ABS_REL_MAX = 0.30      #: held-out abs_rel (measured 0.212-0.237; 0.280 once with portable kernels)
@@ -65,7 +67,7 @@ HEADING_DRIFT_MAX = 40.0  #: worst heading drift, % of the route's turning, wors
 def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
     cfg = Config.preset("mini")
     cfg.data.root = str(mini_root)
-    cfg.train.threads = 1          # pinned: see the module docstring
+    cfg.train.threads = 2          # pinned: see the module docstring
     cfg.train.val_every = 0        # validate once, at the end of fit()
     cfg.train.ckpt_every = STEPS
     configure_torch(cfg.train.threads)   # as `train` does: the Trainer sets no process-wide state
