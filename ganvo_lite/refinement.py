@@ -23,8 +23,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .geometry import inverse_warp_fused, pose_vec_to_mat
+from .geometry import inverse_warp_fused, pose_vec_to_mat, scale_intrinsics
 from .inference import _device_of, resize_frames
+from .losses import photometric_error
 
 __all__ = ["window_photometric_error", "refine_window_poses", "downsample_views", "refine_pose_vectors"]
 
@@ -45,7 +46,7 @@ def window_photometric_error(target: torch.Tensor, sources: list[torch.Tensor], 
     total = target.new_zeros(target.shape[0])
     for j, src in enumerate(sources):
         warped, valid = inverse_warp_fused(src, depth, pose_vec_to_mat(vecs[:, j]), K)
-        err = (target - warped).abs().mean(1, keepdim=True) * valid
+        err = photometric_error(target, warped) * valid  # (B, 1, H, W), the paper's pure L1
         total = total + err.sum((1, 2, 3)) / valid.sum((1, 2, 3)).clamp(min=1.0)
     return total
 
@@ -78,17 +79,17 @@ def downsample_views(images: list[torch.Tensor], depth: torch.Tensor, K: torch.T
     (area averages; ``factor = 1`` returns them unchanged).
 
     The intrinsics follow pixel centres exactly: ``f' = f s``, ``c' = (c + 0.5) s - 0.5`` with ``s`` the
-    size ratio of each axis (``geometry.scale_intrinsics`` uses the literature's ``c' = c s``, a sub-pixel
-    difference that matters little there and is kept exact here, where the poses are fitted to the pixels).
+    size ratio of each axis (``geometry.scale_intrinsics`` plus the centre term it leaves out: ``c' = c s`` is
+    the literature's convention, a sub-pixel difference kept exact here, where the poses are fitted to pixels).
     """
     if factor == 1:
         return images, depth, K
     H, W = depth.shape[-2:]
     h, w = max(1, H // factor), max(1, W // factor)
     sx, sy = w / W, h / H
-    K2 = K.clone()
-    K2[0, 0], K2[0, 1], K2[0, 2] = K[0, 0] * sx, K[0, 1] * sx, (K[0, 2] + 0.5) * sx - 0.5
-    K2[1, 1], K2[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
+    K2 = scale_intrinsics(K, sx, sy)
+    K2[0, 2] += 0.5 * sx - 0.5
+    K2[1, 2] += 0.5 * sy - 0.5
     small = [F.interpolate(im, size=(h, w), mode="area") for im in images]
     return small, F.interpolate(depth, size=(h, w), mode="area"), K2
 
@@ -133,7 +134,8 @@ def refine_pose_vectors(depth_net, frames, vecs, K, steps: int = 40, depth_size:
     c, out = L // 2, []
     for k0 in range(0, S, batch_size):
         ks = range(k0, min(k0 + batch_size, S))
-        win = torch.stack([resize_frames([frames[k + j] for j in range(L)], None) for k in ks]).to(device)
+        block = resize_frames([frames[i] for i in range(k0, ks[-1] + L)], None).to(device)  # each frame read once
+        win = torch.stack([block[k - k0:k - k0 + L] for k in ks])  # (b, L, 3, h, w)
         with torch.no_grad():
             if depth_size is None or tuple(depth_size) == tuple(win.shape[-2:]):
                 depth = depth_net(win[:, c])[0]  # (b, 1, h, w), finest scale

@@ -37,8 +37,9 @@ def sequence_rows(models, cfg, odo_root, name: str, steps: int, scale: int, leve
     works on the frames at ``scale`` times the network's input size."""
     size = (cfg.data.height, cfg.data.width)
     ds = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=1, size=size, load_poses=True)
-    frames = torch.stack([ds[i]["imgs"][0] for i in range(len(ds))])
-    gt = torch.stack([ds[i]["poses"][0] for i in range(len(ds))]).double().numpy()
+    items = [ds[i] for i in range(len(ds))]  # each frame read once
+    frames = torch.stack([it["imgs"][0] for it in items])
+    gt = torch.stack([it["poses"][0] for it in items]).double().numpy()
     big = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=1, size=(scale * size[0], scale * size[1]),
                                              load_poses=False)
     L = int(cfg.data.snippet_length)
@@ -47,7 +48,7 @@ def sequence_rows(models, cfg, odo_root, name: str, steps: int, scale: int, leve
     refined = refinement.refine_pose_vectors(models["depth"], inference.FrameSource(big), vecs, big[0]["K"], steps=steps,
                                              depth_size=size, levels=levels)
     wall = time.time() - t0
-    K = ds[0]["K"]
+    K = items[0]["K"]
     out = {"frames": len(frames), "refine_wall_s": round(wall, 1)}
     for key, v in (("net", vecs), ("refined", refined)):
         m = ev.sequence_pose_measures(gt, ev.snippet_poses_from_vectors(v))
