@@ -515,3 +515,67 @@ def test_format_pose_table_says_when_no_segment_fits():
          "t_err_10": 12.5, "path_m_10": 500.0, "yaw_corr_09": float("nan")}
     txt = ev.format_pose_table(m, ["09", "10"])
     assert "n/a: 90 m < 100" in txt and "12.50" in txt and "undefined" in txt
+
+
+# ----------------------------------------------------------------------------- ATE by component
+def chain(steps):
+    """Trajectory from a list of (R, t) frame-to-frame motions (independent of the library's chaining)."""
+    P = [np.eye(4)]
+    for R, t in steps:
+        P.append(P[-1] @ se3(R, t))
+    return np.stack(P)
+
+
+def test_ate_components_constant_sideways_angle_analytic():
+    """Straight 1 m steps predicted at a constant angle th off the axis: every 5-frame snippet has
+    pred_i = i (sin th, 0, cos th), scale cos th, error i sin th, so ATE = sin th sqrt(0+1+4+9+16) / 5."""
+    th, n = math.radians(3.0), 30
+    gt = chain([(np.eye(3), (0, 0, 1.0))] * (n - 1))
+    pred = chain([(np.eye(3), (2.0 * math.sin(th), 0, 2.0 * math.cos(th)))] * (n - 1))  # any scale
+    r = ev.ate_components(gt, pred)
+    expected = math.sin(th) * math.sqrt(30) / 5
+    assert r["ate"] == pytest.approx(expected, rel=1e-9)
+    assert r["direction"] == pytest.approx(expected, rel=1e-9)
+    assert r["rotation"] == pytest.approx(0.0, abs=1e-12)
+    assert r["length"] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("wrong", ev.ATE_COMPONENTS)
+def test_ate_components_single_wrong_part_is_the_whole_ate(wrong):
+    """Only one part of each motion is wrong: that part alone gives the full ATE, the two others give 0."""
+    rng = np.random.default_rng(3)
+    n = 40
+    yaw = rng.normal(0, 0.03, n - 1)
+    length = rng.uniform(0.6, 1.4, n - 1)
+    side = rng.normal(0, 0.05, n - 1)
+    gt_steps = [(ry(y), np.array([s, 0.02, 1.0]) / np.linalg.norm([s, 0.02, 1.0]) * L)
+                for y, L, s in zip(yaw, length, side)]
+    pred_steps = []
+    for (R, t), k in zip(gt_steps, range(n - 1)):
+        if wrong == "rotation":
+            R = R @ rz(rng.normal(0, 0.02)) @ ry(rng.normal(0, 0.02))
+        elif wrong == "direction":
+            t = np.linalg.norm(t) * (ry(rng.normal(0, 0.03)) @ (t / np.linalg.norm(t)))
+        else:
+            t = t * rng.uniform(0.7, 1.3)
+        pred_steps.append((R, t))
+    gt, pred = chain(gt_steps), chain(pred_steps)
+    scaled = pred.copy()
+    scaled[:, :3, 3] *= 0.37                                            # monocular: any scale
+    r = ev.ate_components(gt, scaled)
+    assert r["ate"] > 1e-3
+    assert r[wrong] == pytest.approx(r["ate"], rel=1e-9)
+    for other in set(ev.ATE_COMPONENTS) - {wrong}:
+        assert r[other] == pytest.approx(0.0, abs=1e-12)
+    # and the full ATE is the protocol's number for the prediction as it is
+    assert r["ate"] == pytest.approx(ev.sequence_ate(gt, ev.snippets_from_trajectory(pred))["mean"], rel=1e-9)
+
+
+def test_ate_components_standing_still_and_bad_input():
+    gt = chain([(np.eye(3), (0, 0, 1.0))] * 9)
+    still = np.tile(np.eye(4), (10, 1, 1))
+    r = ev.ate_components(gt, still)          # no steps at all: only the lengths are wrong
+    assert r["length"] == pytest.approx(r["ate"]) and r["ate"] > 0
+    assert r["direction"] == pytest.approx(0.0, abs=1e-12) and r["rotation"] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="pred_poses has 9"):
+        ev.ate_components(gt, still[:9])

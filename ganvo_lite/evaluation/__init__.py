@@ -8,7 +8,8 @@ One idea per module (every public name is also importable from ``ganvo_lite.eval
 - :mod:`.trajectory` -- pose-net vectors -> snippets -> chained trajectories (and back).
 - :mod:`.alignment` -- one scale, Umeyama SE(3)/Sim(3).
 - :mod:`.pose` -- the 5-frame ATE (Table I, SfMLearner's protocol, divided by N), KITTI devkit
-  ``odometry_errors`` (100..800 m segments), RPE, full-trajectory ATE, per-frame yaw measures.
+  ``odometry_errors`` (100..800 m segments), RPE, full-trajectory ATE, per-frame yaw measures, the ATE
+  by component of the motion (``ate_components``).
 - :mod:`.benchmark` -- ``evaluate_trajectory``: kitti-odom-eval's numbers for two trajectories or files.
 - :mod:`.io` -- KITTI (12/13 columns) and TUM trajectory files.
 - :mod:`.baselines` -- what a model must beat. :mod:`.tables` -- printed tables, published rows.
@@ -28,8 +29,9 @@ from .depth import (DELTA_BASE, DEPTH_CAP, DEPTH_CAP_GARG, DEPTH_METRICS, GARG_C
                     depth_errors, depth_eval_mask, evaluate_depth, garg_crop_box, resize_depth)
 from .io import (kitti_columns, matrix_to_quaternion, quaternion_to_matrix, read_kitti_trajectory, read_kitti_trajectory_indexed,
                  read_tum_trajectory, write_kitti_trajectory, write_tum_trajectory)
-from .pose import (ODOMETRY_LENGTHS, ODOMETRY_STEP, YAW_STD_MIN, absolute_trajectory_error, frame_yaws, odometry_errors,
-                   relative_pose_error, sequence_ate, snippet_ate, yaw_correlation, yaw_errors)
+from .pose import (ATE_COMPONENTS, ODOMETRY_LENGTHS, ODOMETRY_STEP, YAW_STD_MIN, absolute_trajectory_error, frame_yaws, odometry_errors,
+                   ate_components, relative_pose_error, sequence_ate, snippet_ate, yaw_correlation,
+                   yaw_errors)
 from .tables import PAPER_ATE_ROWS, PAPER_DEPTH_ROWS, format_ate_table, format_depth_table, format_pose_table
 from .trajectory import (ATE_SNIPPET_LENGTH, gt_snippet_positions, integrate_relative_poses, path_length,
                          relative_poses, snippet_poses_from_vectors, snippet_positions_from_vectors,
@@ -40,7 +42,7 @@ __all__ = [
     "ODOMETRY_LENGTHS", "ODOMETRY_STEP", "ALIGNMENTS", "TRAJECTORY_FORMATS",
     "depth_errors", "garg_crop_box", "depth_eval_mask", "resize_depth", "evaluate_depth",
     "depth_error_image", "snippet_ate", "gt_snippet_positions", "snippets_from_trajectory",
-    "snippets_for_ate", "sequence_ate",
+    "snippets_for_ate", "sequence_ate", "ate_components", "ATE_COMPONENTS",
     "snippet_poses_from_vectors", "snippet_positions_from_vectors", "integrate_relative_poses",
     "relative_poses", "trajectory_from_snippets", "umeyama_alignment", "align_trajectory",
     "odometry_errors", "relative_pose_error", "absolute_trajectory_error", "frame_yaws", "yaw_errors", "yaw_correlation", "YAW_STD_MIN",

@@ -10,6 +10,8 @@
   segments. Monocular predictions are aligned first (:func:`~ganvo_lite.evaluation.alignment.align_trajectory`).
 - **RPE**: the error of every ``delta``-frame relative motion.
 - **Yaw** (issue 11): does the trajectory turn with the ground truth (:func:`yaw_errors`).
+- **ATE by component** (:func:`ate_components`): how much of the 5-frame ATE each part of the motion
+  (rotation, step direction, step length) causes on its own.
 """
 from __future__ import annotations
 
@@ -19,11 +21,12 @@ import numpy as np
 
 from .alignment import align_trajectory
 from .arrays import as_array, as_poses, invert, rotation_angle
-from .trajectory import gt_snippet_positions, path_length, relative_poses
+from .trajectory import (ATE_SNIPPET_LENGTH, gt_snippet_positions, integrate_relative_poses, path_length, relative_poses,
+                         snippets_from_trajectory)
 
 __all__ = ["ODOMETRY_LENGTHS", "ODOMETRY_STEP", "snippet_ate", "sequence_ate", "odometry_errors",
            "relative_pose_error", "absolute_trajectory_error", "YAW_STD_MIN", "frame_yaws", "yaw_correlation",
-           "yaw_errors"]
+           "yaw_errors", "ATE_COMPONENTS", "ate_components"]
 
 ODOMETRY_LENGTHS = (100, 200, 300, 400, 500, 600, 700, 800)  #: metres, KITTI devkit segments
 ODOMETRY_STEP = 10                    #: frames between segment starts (devkit ``step_size``)
@@ -264,3 +267,53 @@ def yaw_errors(gt_poses, pred_poses) -> dict:
             "heading_drift_pct": 100.0 * drift / turn if turn > 1e-9 else float("nan"),
             "yaw_std_gt_deg": float(np.degrees(sg)), "yaw_std_pred_deg": float(np.degrees(sp)),
             "num_frames": int(len(G))}
+
+
+#: the parts of a frame-to-frame motion :func:`ate_components` separates
+ATE_COMPONENTS = ("rotation", "direction", "length")
+
+
+def ate_components(gt_poses, pred_poses, snippet_length: int | None = None) -> dict:
+    """Which part of the motion the 5-frame ATE comes from: the ATE with only one part predicted.
+
+    Every frame-to-frame motion ``inv(P_i) @ P_{i+1}`` splits into its rotation ``R``, the direction
+    ``t / |t|`` and the length ``|t|`` of its step. For each part, the predicted part is combined with the
+    two other parts of the ground truth, the hybrid motions are chained into a trajectory and scored with
+    :func:`sequence_ate` (all snippets, the same protocol as Table I). A part the prediction gets right
+    scores 0; the three do not add up to the full ATE (the errors interact), but they rank the causes: on
+    the miniature held-out sequences the direction of each step, not its rotation, sets the ATE
+    (notebook 06). The scale of the prediction does not matter (each snippet is scaled by the protocol).
+
+    A step of length 0 has no direction: there the other trajectory's direction is used (so a
+    prediction that stands still is judged by its length, not its direction).
+
+    Args:
+        gt_poses, pred_poses: ``(M, 4, 4)`` camera-to-world poses of the same frames (prediction at any scale).
+        snippet_length: N (default :data:`~ganvo_lite.evaluation.trajectory.ATE_SNIPPET_LENGTH`, 5).
+    Returns:
+        dict ``ate`` (the prediction as it is) and one mean ATE per part of :data:`ATE_COMPONENTS`
+        (``rotation``: only the rotations predicted, ``direction``: only the step directions,
+        ``length``: only the step lengths), all floats, same units as :func:`sequence_ate`.
+    """
+    G, P = as_poses(gt_poses, "gt_poses"), as_poses(pred_poses, "pred_poses")
+    if G.shape != P.shape:
+        raise ValueError(f"gt_poses has {len(G)} poses but pred_poses has {len(P)}")
+    N = ATE_SNIPPET_LENGTH if snippet_length is None else int(snippet_length)
+    rel_g, rel_p = relative_poses(G), relative_poses(P)
+    len_g = np.linalg.norm(rel_g[:, :3, 3], axis=1)
+    len_p = np.linalg.norm(rel_p[:, :3, 3], axis=1)
+    tiny = 1e-12 * (1.0 + max(len_g.max(), len_p.max()))
+    dir_g = rel_g[:, :3, 3] / np.maximum(len_g, tiny)[:, None]
+    dir_p = rel_p[:, :3, 3] / np.maximum(len_p, tiny)[:, None]
+    dir_g = np.where((len_g > tiny)[:, None], dir_g, dir_p)  # no direction of its own: borrow the other's
+    dir_p = np.where((len_p > tiny)[:, None], dir_p, dir_g)
+
+    def ate_of(R, d, length) -> float:
+        rel = np.tile(np.eye(4), (len(R), 1, 1))
+        rel[:, :3, :3], rel[:, :3, 3] = R, d * length[:, None]
+        return sequence_ate(G, snippets_from_trajectory(integrate_relative_poses(rel), N))["mean"]
+
+    Rg, Rp = rel_g[:, :3, :3], rel_p[:, :3, :3]
+    return {"ate": sequence_ate(G, snippets_from_trajectory(P, N))["mean"],
+            "rotation": ate_of(Rp, dir_g, len_g), "direction": ate_of(Rg, dir_p, len_g),
+            "length": ate_of(Rg, dir_g, len_p)}
