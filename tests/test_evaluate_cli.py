@@ -94,6 +94,11 @@ def test_evaluate_cli_writes_json_and_trajectories(tiny_root, checkpoint, tmp_pa
     assert "yaw correlation per frame" in text and "n/a: 13 m < 100" in text
     assert math.isnan(seq["yaw"]["yaw_ratio"])  # a steady turn: constant per-frame yaw, spread undefined
     assert "ATE = sqrt(sum |err|^2) / N" in pose["protocol"]["ate"]
+    # the ATE split by part of the motion: the full value is the chained ATE above, each part a number
+    parts = seq["ate_components"]
+    assert parts["ate"] == pytest.approx(seq["ate"]["mean"], rel=1e-9)
+    assert all(np.isfinite(parts[k]) and parts[k] >= 0 for k in ev.ATE_COMPONENTS)
+    assert "ATE by part of the motion" in text and "ours: only the step directions" in text
 
     gt = ev.read_kitti_trajectory(out / "trajectories" / "kitti_gt" / "09.txt")
     pred = ev.read_kitti_trajectory(out / "trajectories" / "kitti" / "09.txt")
@@ -178,6 +183,8 @@ def test_evaluate_cli_refine_steps_adds_the_refined_rows(tiny_root, checkpoint, 
     seq = json.loads((out / "pose_results.json").read_text())["sequences"]["09"]
     assert seq["refined"]["steps"] == 3 and seq["refined"]["scale"] == 2 and seq["refined"]["ate"]["num_snippets"] == ODO_FRAMES - 4
     assert np.isfinite(seq["refined"]["ate"]["mean"])
+    assert seq["refined"]["ate_components"]["ate"] == pytest.approx(seq["refined"]["ate"]["mean"], rel=1e-9)
+    assert "ours + refinement: only the rotations" in text
     # refinement moves the poses: the refined trajectory is not the net's
     net = ev.read_kitti_trajectory(out / "trajectories" / "kitti" / "09.txt")
     refined = ev.read_kitti_trajectory(out / "trajectories" / "kitti_refined" / "09.txt")

@@ -218,6 +218,7 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
             "num_frames": M, "ate": ate, "ate_direct": m["details"]["ate_direct"], "yaw": m["details"]["yaw"],
             "odometry": odo, "rpe": rpe, "odometry_lengths_note": lengths_note, "path_length_m": m["path_m"],
             "baselines": {"constant_speed": {"ate": ate_cv, "odometry": odo_cv}, "zero_motion": {"ate": ate_zero}},
+            "ate_components": ev.ate_components(gt, traj, N),
         }
         table[ours][seq.name] = ate
         if L != N:
@@ -240,7 +241,8 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
             table[refined_row][seq.name] = mr["details"]["ate"]
             per_seq[seq.name]["refined"] = {
                 "steps": args.refine_steps, "levels": args.refine_levels, "scale": k, "ate": mr["details"]["ate"], "yaw": mr["details"]["yaw"],
-                "odometry": mr["details"]["odometry"], "rpe": mr["details"]["rpe"]}
+                "odometry": mr["details"]["odometry"], "rpe": mr["details"]["rpe"],
+                "ate_components": ev.ate_components(gt, mr["details"]["trajectory"], N)}
             ref_aligned = ev.align_trajectory(gt, mr["details"]["trajectory"], "scale")
             ev.write_kitti_trajectory(out / "trajectories" / "kitti_refined" / f"{seq.name}.txt", ref_aligned)
             curves["ours + refinement (scale-aligned)"] = ref_aligned
@@ -263,6 +265,7 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
         print(ev.format_pose_table(flat_refined, names,
                                    title=f"Pose measures after photometric refinement ({args.refine_levels} levels x "
                                          f"{args.refine_steps} steps, up to {args.refine_scale}x the input size) (ganvo_lite.refinement; not part of GANVO)"))
+    print(_format_ate_components(per_seq, N))
     result = {
         "task": "pose", "checkpoint": str(args.checkpoint), "odometry_root": str(odo_root),
         "input_size": list(size), "pose_net_window": L, "ate_snippet_length": N,
@@ -281,6 +284,9 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
                          "deg/100 m; prediction aligned by one least-squares scale on the positions (both anchored at "
                          "frame 0); null with a note when the sequence is shorter than 100 m"),
             "rpe": "1-frame relative pose error after the same scale alignment",
+            "ate_components": (f"the {N}-frame ATE of the chained trajectory with only one part of every frame-to-frame "
+                               "motion predicted (rotation, step direction or step length) and the two others from the "
+                               "ground truth (evaluation.ate_components); 0 = that part is right"),
             "gt_camera": "camera 2 (poses/<NN>.txt re-expressed for image_2)",
             "refined": ("with --refine-steps: each window's poses moved by Adam from the net's output to lower the L1 "
                         "view-reconstruction error with the model's depth (ganvo_lite.refinement); not GANVO"),
@@ -290,6 +296,21 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
     }
     _write_json(out / "pose_results.json", result)
     return result
+
+
+def _format_ate_components(per_seq: dict, N: int) -> str:
+    """The ``ate_components`` of every sequence (and of the refined poses, when there) as a small table."""
+    names = list(per_seq)
+    sources = [("ours", {n: per_seq[n]["ate_components"] for n in names})]
+    if all("refined" in per_seq[n] for n in names):
+        sources.append(("ours + refinement", {n: per_seq[n]["refined"]["ate_components"] for n in names}))
+    lines = [f"{N}-frame ATE by part of the motion (only that part predicted, the rest from the ground truth)",
+             f"{'':<40}" + "".join(f"{'Seq.' + n:>10}" for n in names)]
+    for label, parts in sources:
+        for key, what in (("ate", "as predicted"), ("rotation", "only the rotations"),
+                          ("direction", "only the step directions"), ("length", "only the step lengths")):
+            lines.append(f"{label + ': ' + what:<40}" + "".join(f"{parts[n][key]:>10.4f}" for n in names))
+    return "\n".join(lines) + "\n"
 
 
 def run(args: argparse.Namespace) -> int:
