@@ -5,7 +5,8 @@ For each held-out sequence the checkpoint's pose net runs on every 3-frame windo
 (rotation from one, translation from the other; or the predicted direction of travel with the true step
 length), re-chained (``evaluation.integrate_relative_poses``) and scored over every 5-frame snippet with
 ``evaluation.sequence_ate``
-(least-squares scale per snippet, as the paper's protocol). Also printed: the spread of the predicted step
+(least-squares scale per snippet, as the paper's protocol). The rows with a single predicted part come from
+``evaluation.ate_components``. Also printed: the spread of the predicted step
 length relative to the truth (after one global scale), the mean and spread of the sideways component of the
 predicted direction of travel, and the mean per-frame yaw bias.
 
@@ -54,17 +55,21 @@ def main(argv=None) -> None:
         ng, npred = np.linalg.norm(tg, axis=1), np.linalg.norm(tp, axis=1)
         direction = tp / npred[:, None]
         scale = np.median(ng) / np.median(npred)
-        rows = {"predicted": rp, "straight constant speed": ev.relative_poses(ev.constant_velocity_baseline(len(gt))),
-                "true rotation + predicted translation": combine(rg, tp),
-                "predicted rotation + true translation": combine(rp, tg),
-                "predicted rotation + predicted direction x true length": combine(rp, direction * ng[:, None]),
-                "true rotation + predicted direction x true length": combine(rg, direction * ng[:, None])}
+        parts = ev.ate_components(gt, pred)
+        rows = {"predicted": parts["ate"],
+                "straight constant speed": ate5(gt, ev.constant_velocity_baseline(len(gt))),
+                "true rotation + predicted translation": ate5(gt, ev.integrate_relative_poses(combine(rg, tp))),
+                "predicted rotation + true translation": parts["rotation"],
+                "predicted rotation + predicted direction x true length":
+                    ate5(gt, ev.integrate_relative_poses(combine(rp, direction * ng[:, None]))),
+                "true rotation + predicted direction x true length": parts["direction"],
+                "true rotation + true direction x predicted length": parts["length"]}
         yaw_bias = np.degrees(np.mean(ev.frame_yaws(pred) - ev.frame_yaws(gt)))
         print(f"sequence {seq['name']}: step length (x{scale:.3g}) / true: spread {np.std(npred * scale / ng):.3f}; "
               f"sideways direction mean {direction[:, 0].mean():+.4f} (true {(tg[:, 0] / ng).mean():+.4f}), "
               f"spread {direction[:, 0].std():.4f} (true {(tg[:, 0] / ng).std():.4f}); yaw bias {yaw_bias:+.4f} deg/frame")
-        for name, rel in rows.items():
-            print(f"   {name:<56} 5-frame ATE {ate5(gt, ev.integrate_relative_poses(rel)):.4f}")
+        for name, value in rows.items():
+            print(f"   {name:<56} 5-frame ATE {value:.4f}")
 
 
 if __name__ == "__main__":
