@@ -89,6 +89,10 @@ def test_committed_model_pose_on_real_kitti_07(seq):
     print(f"step length: pred {step_pred.mean():.4f} (network units) vs gt {step_gt.mean():.3f} m; "
           f"per-frame yaw spread pred {m['details']['yaw']['yaw_std_pred_deg']:.3f} vs gt "
           f"{m['details']['yaw']['yaw_std_gt_deg']:.3f} deg")
+    parts = ev.ate_components(gt, traj, N)
+    print(f"{N}-frame ATE by part (only that part predicted, the rest true): " +
+          ", ".join(f"{k} {v:.4f}" for k, v in parts.items()))
+    assert parts["ate"] == pytest.approx(m["ate"], rel=1e-9) and all(math.isfinite(v) for v in parts.values())
     for k in ("ate", "ate_direct", "heading_gt_deg", "heading_pred_deg", "rpe_trans", "rpe_rot", "path_m"):
         assert math.isfinite(m[k]), k
     assert np.isfinite(full["ate"])
