@@ -53,6 +53,7 @@ VARIANTS = {
     "hflip_ssim": ["loss.ssim_weight=0.85"],
     "hflip_minrep": ["loss.min_reprojection=true"],
     "hflip_wide": ["model.pose_channels=16,32,64,128,256,256,256"],  # the kitti preset's pose CNN widths
+    "hflip_side": ["model.pose_side_scale=0.002"],   # the sideways output tx at 1/5 of the other translations
 }
 
 

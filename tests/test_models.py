@@ -207,9 +207,18 @@ def test_pose_translation_and_rotation_scales(temporal):
     assert torch.allclose(out, want, rtol=0, atol=1e-7)
     with pytest.raises(ValueError, match="pose_rot_scale"):
         ModelConfig(pose_rot_scale=0.0)
+    # the sideways output alone gets pose_side_scale when it is set
+    side = PoseRegressor(cfg.replace(pose_side_scale=0.004)).eval()
+    side.load_state_dict(pose.state_dict())
+    with torch.no_grad():
+        out = side(torch.rand(1, 5, 3, 64, 208))
+    assert torch.allclose(out, torch.tensor([0.004] + [0.02] * 2 + [0.3] * 3).expand(1, 4, 6), rtol=0, atol=1e-7)
+    with pytest.raises(ValueError, match="pose_side_scale"):
+        ModelConfig(pose_side_scale=0.0)
 
 
-@pytest.mark.parametrize("changes", [{}, {"pose_temporal": "none"}, {"pose_rot_scale": 0.1, "pose_scale": 0.02}])
+@pytest.mark.parametrize("changes", [{}, {"pose_temporal": "none"}, {"pose_rot_scale": 0.1, "pose_scale": 0.02},
+                                     {"pose_side_scale": 0.002}])
 def test_pose_variants_reload_through_load_models(tmp_path, changes):
     """Every pose variant's checkpoint rebuilds through ``load_models`` with identical outputs."""
     from ganvo_lite.config import Config

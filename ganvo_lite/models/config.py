@@ -93,6 +93,12 @@ class ModelConfig:
     # is a deviation from the paper: see the pose module's docstring (issue 11) for why rotation must be
     # the cheaper explanation of sideways image motion than translation.
     pose_rot_scale: float = 0.01
+    # The sideways translation output tx alone (None: pose_scale, as the other two). An ablation switch, not
+    # GANVO (issue 11): the mini preset's net puts part of each turn into tx (its step direction turns 2.4x
+    # its own yaw, the truth's 0.4-0.6x); a smaller tx scale makes that explanation dearer. Measured with
+    # 0.002 (scripts/ablation.py variant hflip_side, seeds 0-3): the coupling falls to 1.1-1.3x and the
+    # 5-frame ATE on 10 with it, but the yaw correlation and drift do not improve: not in the preset.
+    pose_side_scale: float | None = None
 
     # ---- all networks --------------------------------------------------------------------------------
     # Run the convolutions in channels-last (NHWC) memory layout: on CPU oneDNN is about 2x faster for
@@ -146,6 +152,8 @@ class ModelConfig:
             raise ValueError(f"pose_temporal must be 'lstm' or 'none', got {self.pose_temporal!r}")
         if not (self.pose_scale > 0 and self.pose_rot_scale > 0):
             raise ValueError(f"pose_scale and pose_rot_scale must be > 0, got {self.pose_scale}, {self.pose_rot_scale}")
+        if self.pose_side_scale is not None and not self.pose_side_scale > 0:
+            raise ValueError(f"pose_side_scale must be > 0 or None, got {self.pose_side_scale}")
         if len(self.pose_kernels) != len(self.pose_channels):
             raise ValueError(f"pose_kernels and pose_channels must have the same length, got "
                              f"{len(self.pose_kernels)}, {len(self.pose_channels)}")

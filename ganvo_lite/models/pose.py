@@ -25,6 +25,9 @@ and pooled yaw correlation 0.92/0.73/0.92, against 0.23/0.47 and 0.83/0.94 for o
 on the training drives the yaw slope rises from 0.16 to 0.66 and the ``tx``-yaw correlation falls from
 0.85 to 0.69 (seed 0). Larger ratios (0.3, or 0.1/1.0) were worse in one seed each.
 
+``pose_side_scale`` (an ablation, not GANVO) gives the sideways output ``tx`` a scale of its own; measured in
+the config's comment.
+
 ``pose_temporal = "none"`` (an ablation, not GANVO) replaces the two LSTMs by nothing: each pair's CNN
 feature goes straight through the linear output layer, as in SfMLearner's pose CNN.
 
@@ -64,8 +67,9 @@ class PoseRegressor(nn.Module):
             self.lstm2 = nn.LSTM(cfg.lstm_hidden, cfg.lstm_hidden, batch_first=True)
             c_in = cfg.lstm_hidden
         self.out = nn.Linear(c_in, 6)
-        # per-output scale [t, t, t, r, r, r]: a buffer, so it moves with .to(device) (not a weight: not saved)
-        scale = torch.tensor([cfg.pose_scale] * 3 + [cfg.pose_rot_scale] * 3)
+        # per-output scale [tx, ty, tz, r, r, r]: a buffer, so it moves with .to(device) (not a weight: not saved)
+        side = cfg.pose_scale if cfg.pose_side_scale is None else cfg.pose_side_scale
+        scale = torch.tensor([side] + [cfg.pose_scale] * 2 + [cfg.pose_rot_scale] * 3)
         self.register_buffer("output_scale", scale, persistent=False)
         self.channels_last = bool(cfg.channels_last)
         if self.channels_last:
