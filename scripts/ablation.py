@@ -53,7 +53,8 @@ VARIANTS = {
     "hflip_ssim": ["loss.ssim_weight=0.85"],
     "hflip_minrep": ["loss.min_reprojection=true"],
     "hflip_wide": ["model.pose_channels=16,32,64,128,256,256,256"],  # the kitti preset's pose CNN widths
-    "hflip_side": ["model.pose_side_scale=0.002"],   # the sideways output tx at 1/5 of the other translations
+    "hflip_side_2e-3": ["model.pose_side_scale=0.002"],    # the sideways output tx at 1/5 of the other translations
+    "hflip_side_5e-4": ["model.pose_side_scale=0.0005"],   # ... at 1/20
 }
 
 

@@ -95,9 +95,10 @@ class ModelConfig:
     pose_rot_scale: float = 0.01
     # The sideways translation output tx alone (None: pose_scale, as the other two). An ablation switch, not
     # GANVO (issue 11): the mini preset's net puts part of each turn into tx (its step direction turns 2.4x
-    # its own yaw, the truth's 0.4-0.6x); a smaller tx scale makes that explanation dearer. Measured with
-    # 0.002 (scripts/ablation.py variant hflip_side, seeds 0-3): the coupling falls to 1.1-1.3x and the
-    # 5-frame ATE on 10 with it, but the yaw correlation and drift do not improve: not in the preset.
+    # its own yaw, the truth's 0.4-0.6x); a smaller tx scale makes that explanation dearer. Measured
+    # (scripts/ablation.py variants hflip_side_2e-3 / _5e-4, seeds 0-3): 0.002 mixed (ATE 0.0374 +- 0.0053,
+    # yaw correlation 0.89); 0.0005 ATE 0.0340 +- 0.0032 against the preset's 0.0390 +- 0.0019, yaw
+    # correlation 0.92 (0.94). Not yet in the preset (README, "Pose: why rotation was not learnt").
     pose_side_scale: float | None = None
 
     # ---- all networks --------------------------------------------------------------------------------
