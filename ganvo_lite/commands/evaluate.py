@@ -230,9 +230,9 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
             # imported on use, not at the top: building --help must not load torch / the library
             from .. import refinement
 
-            k = int(args.refine_scale)
+            factor = int(args.refine_scale)
             big = SnippetDataset.from_kitti_odometry(odo_root, [name], snippet_length=1,
-                                                     size=(k * size[0], k * size[1]), load_poses=False)
+                                                     size=(factor * size[0], factor * size[1]), load_poses=False)
             refined = refinement.refine_pose_vectors(models["depth"], inference.FrameSource(big), vecs, big[0]["K"],
                                                      steps=args.refine_steps, depth_size=size,
                                                      levels=args.refine_levels)
@@ -240,7 +240,7 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
             flat_refined.update({f"{k}_{seq.name}": mr[k] for k in ev.POSE_MEASURES if k != "ate_direct"})
             table[refined_row][seq.name] = mr["details"]["ate"]
             per_seq[seq.name]["refined"] = {
-                "steps": args.refine_steps, "levels": args.refine_levels, "scale": k, "ate": mr["details"]["ate"], "yaw": mr["details"]["yaw"],
+                "steps": args.refine_steps, "levels": args.refine_levels, "scale": factor, "ate": mr["details"]["ate"], "yaw": mr["details"]["yaw"],
                 "odometry": mr["details"]["odometry"], "rpe": mr["details"]["rpe"],
                 "ate_components": ev.ate_components(gt, mr["details"]["trajectory"], N)}
             ref_aligned = ev.align_trajectory(gt, mr["details"]["trajectory"], "scale")
