@@ -33,9 +33,12 @@ from ganvo_lite.training import Trainer
 from ganvo_lite.training.data import build_val_sets
 from ganvo_lite.training.validation import validate
 
-#: variant name -> ``--set`` overrides of the mini preset (README's table rows). The GAN rows were measured
-#: before the preset mirrored its training snippets (issue 11), so they carry ``data.hflip=false``.
-_NO_FLIP = ["data.hflip=false"]
+#: variant name -> ``--set`` overrides of the mini preset (README's table rows). Every row but ``hflip_side_5e-4``
+#: was measured before the preset took the sideways output scale (``model.pose_side_scale``, issue 11), so they
+#: carry ``model.pose_side_scale=none``; the GAN rows were measured before the preset mirrored its training
+#: snippets (issue 11), so they also carry ``data.hflip=false``.
+_ONE_T = ["model.pose_side_scale=none"]
+_NO_FLIP = ["data.hflip=false"] + _ONE_T
 VARIANTS = {
     "off": ["loss.gan=false"] + _NO_FLIP,
     "default": [] + _NO_FLIP,                        # masked D, beta 0.02 x running ratio, from step 300
@@ -47,15 +50,17 @@ VARIANTS = {
     "literal": ["loss.disc_input=filled", "loss.beta_rule=frozen", "loss.beta_scale=1.0",
                 "loss.gan_start_step=0"] + _NO_FLIP,
     "pose5": ["data.snippet_length=5"] + _NO_FLIP,    # pose net and loss on 5-frame snippets
-    # the pose round of issue 11: the preset as it is now (mirrored snippets), and variants of it
-    "hflip": [],                                     # the mini preset
-    "hflip_off": ["loss.gan=false"],
-    "hflip_ssim": ["loss.ssim_weight=0.85"],
-    "hflip_minrep": ["loss.min_reprojection=true"],
-    "hflip_wide": ["model.pose_channels=16,32,64,128,256,256,256"],  # the kitti preset's pose CNN widths
-    "hflip_side_2e-3": ["model.pose_side_scale=0.002"],    # the sideways output tx at 1/5 of the other translations
-    "hflip_side_5e-4": ["model.pose_side_scale=0.0005"],   # ... at 1/20
+    # the pose round of issue 11: mirrored snippets, and variants of that preset
+    "hflip": [] + _ONE_T,                            # mirrored snippets, one translation scale
+    "hflip2000": ["train.max_steps=2000"] + _ONE_T,
+    "hflip_off": ["loss.gan=false"] + _ONE_T,
+    "hflip_ssim": ["loss.ssim_weight=0.85"] + _ONE_T,
+    "hflip_minrep": ["loss.min_reprojection=true"] + _ONE_T,
+    "hflip_wide": ["model.pose_channels=16,32,64,128,256,256,256"] + _ONE_T,  # the kitti preset's pose CNN widths
+    "hflip_side_2e-3": ["model.pose_side_scale=0.002"],  # the sideways output tx at 1/5 of the other translations
+    "hflip_side_5e-4": [],                           # ... at 1/20: the mini preset since issue 11's last round
 }
+
 
 
 def run_one(tag: str, root: str, seed: int, steps: int, out_dir: Path, extra: list[str]) -> dict:

@@ -6,44 +6,46 @@ Budget: a fixed number of steps on TWO torch threads (deterministic on a given C
 
 What this preset reaches is a distribution, not a number: training is chaotic, so a different seed, thread
 count or floating-point rounding anywhere lands elsewhere. Measured with this preset on the miniature dataset
-mini-4 (09/10 = 820/760-frame routes), 1000 steps, 1 thread unless noted (2026-12-16). The preset trains with
-the GAN term on (masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12), separate pose output scales
-(rotation 0.1, translation 0.01) and half its training snippets mirrored left-right (``data.hflip``; issue 11).
+mini-4 (09/10 = 820/760-frame routes), 1000 steps, 1 thread unless noted (2026-12-17). The preset trains with
+the GAN term on (masked D, beta = 0.02 x running E[L_g]/E[L_d] from step 300; issue 12), separate pose output
+scales (rotation 0.1, forward/vertical translation 0.01, sideways translation 0.0005) and half its training
+snippets mirrored left-right (``data.hflip``; both issue 11).
 "train" = ``python -m ganvo_lite train --preset mini --max-steps 1000 --set train.threads=1`` (the committed
-checkpoint; this test's run while it used 1 thread); "ablation" = the runs of ``data/results/ablation.json`` (variant ``hflip``;
-their runner initialised D separately, so they split from "train" at step 300, when D switches on);
-"demo" = ``python -m ganvo_lite demo`` (the same preset and steps on 2 threads: exactly this test's run since
-it moved to 2 threads, reproduced to the last digit):
+checkpoint); "ablation" = the runs of ``data/results/ablation.json`` (variant ``hflip_side_5e-4``, made with
+``scripts/ablation.py``: its seed-0 run is the "train" run to the last digit); "demo" = ``python -m ganvo_lite
+demo`` (the same preset and steps on 2 threads: exactly this test's run):
 
 =====================  =======  ========  =========  ====================  ======================
 run                    abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  worst heading drift (%)
 =====================  =======  ========  =========  ====================  ======================
-train, seed 0          0.223    0.916     0.692      0.0350                13
-ablation, seed 0       0.223    0.908     0.704      0.0369                12
-ablation, seed 1       0.212    0.965     0.780      0.0414                 9
-ablation, seed 2       0.224    0.952     0.716      0.0393                18
-ablation, seed 3       0.217    0.924     0.550      0.0386                18
-ablation, seed 0, ATEN 0.237    0.886     0.599      0.0377                16
-demo, seed 0, 2 thr.   0.216    0.897     0.619      0.0359                28
-demo, seed 0, 2, ATEN  0.223    0.893     0.661      0.0405                12
+train = ablation, s 0  0.213    0.928     0.729     0.0308 (0.78x prior)   12
+ablation, seed 1       0.219    0.921     0.774     0.0331 (0.84x)          7
+ablation, seed 2       0.226    0.909     0.730     0.0338 (0.86x)         17
+ablation, seed 3       0.223    0.930     0.621     0.0383 (0.97x)         18
+ablation, seed 4       0.212    0.930     0.782     0.0358 (0.91x)          6
+ablation, seed 5       0.218    0.919     0.657     0.0375 (0.95x)         25
+ablation, seed 0, ATEN 0.221    0.929     0.781     0.0319 (0.81x)         11
+demo, seed 0, 2 thr.   0.222    0.915     0.846     0.0326 (0.83x)         16
+demo, seed 0, 2, ATEN  0.204    0.902     0.819     0.0343 (0.87x)         12
 =====================  =======  ========  =========  ====================  ======================
 
 (ATEN: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it. Constant depth
-abs_rel 0.489; straight constant-speed ATE 0.0393; untrained pose net ATE 1.27-1.32. Before the mirrored
-snippets the same preset gave yaw corr 0.82-0.88 and ATE 0.045-0.072 over seeds 0-3, and the portable-kernel
-seed-0 run abs_rel 0.280, which is why the depth bound is 0.30.)
+abs_rel 0.489; straight constant-speed ATE 0.0393; untrained pose net ATE 1.27-1.32. With one translation
+scale (the previous preset) eight runs gave ATE 0.89-1.05x the prior, two of them above it; before the
+mirrored snippets 1.1-1.8x. Before the mirrored snippets a portable-kernel seed-0 run reached abs_rel 0.280,
+which is why the depth bound is 0.30.)
 
-Issue 11 asks for a yaw correlation >= 0.8 (every run meets it) and an ATE below the constant-speed prior:
-five of the eight runs are below it, one equal (0.0393) and two above (0.0405 and 0.0414, 1.03x and 1.05x), so
-that bound is not asserted; this test asserts what every run met, with a margin:
+Issue 11 asks for a yaw correlation >= 0.8 and an ATE below the constant-speed prior: every run above meets
+both. This test asserts them and what every run met, with a margin:
 
 * depth abs_rel (Garg crop, cap 80 m, median-scaled) <= 0.30 and <= 0.62x the constant-median-depth
-  baseline (measured 0.212-0.237, <= 0.49x); no depth collapse (held-out log-depth spread above the
+  baseline (measured 0.204-0.226, <= 0.47x); no depth collapse (held-out log-depth spread above the
   collapse threshold);
-* pose: pooled per-frame yaw correlation >= 0.8 (measured 0.886-0.965); yaw-spread ratio (predicted / true)
-  >= 0.45 (0.55-0.78; one output scale gave 0.23-0.47); the worse route's worst heading drift <= 40 % of its
-  total turning (8.9-27.7 %; without mirrored snippets 15-29 %); 5-frame ATE (3-frame windows chained) at
-  most half that of the untrained net and at most 1.25x the straight constant-speed prior (0.89-1.05x).
+* pose: pooled per-frame yaw correlation >= 0.8 (measured 0.902-0.930); yaw-spread ratio (predicted / true)
+  >= 0.45 (0.62-0.85; one output scale gave 0.23-0.47); the worse route's worst heading drift <= 40 % of its
+  total turning (6-25 %); 5-frame ATE (3-frame windows chained) at most half that of the untrained net and
+  below the straight constant-speed prior (0.78-0.97x: the margin of seed 3 is 3 %, so another CPU's
+  rounding can land above it; issue 11's bound, asserted as it is).
 """
 import math
 
@@ -56,12 +58,12 @@ from ganvo_lite.training.validation import baselines, validate
 #: optimiser steps of the test run (mini preset, 64x208, batch 4): ~0.12 s each on 2 threads
 STEPS = 1000
 
-ABS_REL_MAX = 0.30      #: held-out abs_rel (measured 0.212-0.237; 0.280 once with portable kernels)
-ABS_REL_RATIO_MAX = 0.62  #: abs_rel / the constant-median-depth baseline's (measured 0.43-0.49)
-YAW_CORR_MIN = 0.8      #: pooled per-frame yaw correlation (measured 0.886-0.965; issue 11's bound)
-YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.55-0.78; one output scale: 0.23-0.47)
-ATE_PRIOR_MAX = 1.25    #: 5-frame ATE / straight constant-speed prior's (measured 0.89-1.05; issue 11 asks < 1)
-HEADING_DRIFT_MAX = 40.0  #: worst heading drift, % of the route's turning, worse route (measured 8.9-27.7)
+ABS_REL_MAX = 0.30      #: held-out abs_rel (measured 0.204-0.226; 0.280 once with portable kernels, older preset)
+ABS_REL_RATIO_MAX = 0.62  #: abs_rel / the constant-median-depth baseline's (measured 0.42-0.47)
+YAW_CORR_MIN = 0.8      #: pooled per-frame yaw correlation (measured 0.902-0.930; issue 11's bound)
+YAW_RATIO_MIN = 0.45    #: predicted / true yaw spread (measured 0.62-0.85; one output scale: 0.23-0.47)
+ATE_PRIOR_MAX = 1.0     #: 5-frame ATE / straight constant-speed prior's (measured 0.78-0.97; issue 11's bound)
+HEADING_DRIFT_MAX = 40.0  #: worst heading drift, % of the route's turning, worse route (measured 6-25)
 
 
 def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
@@ -92,5 +94,5 @@ def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
     assert math.isfinite(metrics["yaw_corr"]) and metrics["yaw_corr"] >= YAW_CORR_MIN, report
     assert metrics["yaw_ratio"] >= YAW_RATIO_MIN, report
     assert metrics["ate"] <= 0.5 * untrained["ate"], report
-    assert metrics["ate"] <= ATE_PRIOR_MAX * prior["ate"], report
+    assert metrics["ate"] < ATE_PRIOR_MAX * prior["ate"], report
     assert metrics["heading_drift_pct_max"] <= HEADING_DRIFT_MAX, report

@@ -93,12 +93,15 @@ class ModelConfig:
     # is a deviation from the paper: see the pose module's docstring (issue 11) for why rotation must be
     # the cheaper explanation of sideways image motion than translation.
     pose_rot_scale: float = 0.01
-    # The sideways translation output tx alone (None: pose_scale, as the other two). An ablation switch, not
-    # GANVO (issue 11): the mini preset's net puts part of each turn into tx (its step direction turns 2.4x
-    # its own yaw, the truth's 0.4-0.6x); a smaller tx scale makes that explanation dearer. Measured
-    # (scripts/ablation.py variants hflip_side_2e-3 / _5e-4, seeds 0-3): 0.002 mixed (ATE 0.0374 +- 0.0053,
-    # yaw correlation 0.89); 0.0005 ATE 0.0340 +- 0.0032 against the preset's 0.0390 +- 0.0019, yaw
-    # correlation 0.92 (0.94). Not yet in the preset (README, "Pose: why rotation was not learnt").
+    # The sideways translation output tx alone (None: pose_scale, as the other two). A deviation from the
+    # paper (issue 11; the mini preset uses 0.0005): with one translation scale the net put part of each
+    # turn into tx (its step direction turned 2.4x its own yaw, the truth's 0.4-0.6x); a smaller tx scale
+    # makes that explanation dearer. Measured (scripts/ablation.py variants hflip_side_2e-3 / _5e-4,
+    # seeds 0-3, before it entered the preset): 0.002 mixed (ATE 0.0374 +- 0.0053, yaw correlation 0.89);
+    # 0.0005 ATE 0.0340 +- 0.0032 against 0.0390 +- 0.0019 with None, yaw correlation 0.92 (0.94); six
+    # seeds with it in the preset: 0.0349 +- 0.0028, all below the straight prior. Its cost: on the real
+    # KITTI 07 frames the synthetic-trained net's yaw correlation got worse (0.08-0.97, median 0.46 over 5
+    # seeds, against 0.62-0.97 over 4 without; README "Pose").
     pose_side_scale: float | None = None
 
     # ---- all networks --------------------------------------------------------------------------------
@@ -127,6 +130,9 @@ class ModelConfig:
                 # (the committed model) and 0.66 / 0.82 and 0.04 / 0.05 for one scale 0.1; 0.3 was worse
                 # (0.63 / 0.84, ratio 0.51), and so was 0.1 / 1.0 (0.82 / 0.89, ratio 0.55)
                 pose_rot_scale=0.1,
+                # the sideways translation 20x smaller again (issue 11; measured in pose_side_scale's
+                # comment): every one of 4 seeds' 5-frame ATE below the straight prior, mean 13 % lower
+                pose_side_scale=5e-4,
             )
         raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
 

@@ -25,8 +25,10 @@ and pooled yaw correlation 0.92/0.73/0.92, against 0.23/0.47 and 0.83/0.94 for o
 on the training drives the yaw slope rises from 0.16 to 0.66 and the ``tx``-yaw correlation falls from
 0.85 to 0.69 (seed 0). Larger ratios (0.3, or 0.1/1.0) were worse in one seed each.
 
-``pose_side_scale`` (an ablation, not GANVO) gives the sideways output ``tx`` a scale of its own; measured in
-the config's comment.
+``pose_side_scale`` gives the sideways output ``tx`` a scale of its own, a further deviation (issue 11): even
+with rotation 10x cheaper the net still put part of each turn into ``tx`` (its step direction turned 2.4x its
+own yaw on the held-out routes, the truth's 0.4-0.6x). The mini preset uses 0.0005 (1/20 of ``ty``, ``tz``);
+measured in the config's comment.
 
 ``pose_temporal = "none"`` (an ablation, not GANVO) replaces the two LSTMs by nothing: each pair's CNN
 feature goes straight through the linear output layer, as in SfMLearner's pose CNN.
