@@ -195,9 +195,12 @@ def test_pose_temporal_none_has_no_lstm_and_no_mixing():
 
 @pytest.mark.parametrize("temporal", ["lstm", "none"])
 def test_pose_translation_and_rotation_scales(temporal):
-    """Hand case: with a zero output weight and a bias of ones, the net returns exactly the two scales,
-    ``[pose_scale] * 3 + [pose_rot_scale] * 3`` for every source."""
-    cfg = ModelConfig.preset("mini").replace(pose_scale=0.02, pose_rot_scale=0.3, pose_temporal=temporal)
+    """Hand case: with a zero output weight and a bias of ones, the net returns exactly the scales,
+    ``[pose_scale] * 3 + [pose_rot_scale] * 3`` for every source without a sideways scale, and
+    ``pose_side_scale`` in the first (tx) place with one."""
+    assert ModelConfig.preset("mini").pose_side_scale == 5e-4 and ModelConfig.preset("kitti").pose_side_scale is None
+    cfg = ModelConfig.preset("mini").replace(pose_scale=0.02, pose_rot_scale=0.3, pose_side_scale=None,
+                                             pose_temporal=temporal)
     pose = PoseRegressor(cfg).eval()
     with torch.no_grad():
         pose.out.weight.zero_()
