@@ -62,7 +62,6 @@ VARIANTS = {
 }
 
 
-
 def run_one(tag: str, root: str, seed: int, steps: int, out_dir: Path, extra: list[str]) -> dict:
     """Train one variant from scratch and validate it; returns the JSON record."""
     cfg = Config.preset("mini")

@@ -15,25 +15,25 @@ checkpoint); "ablation" = the runs of ``data/results/ablation.json`` (variant ``
 ``scripts/ablation.py``: its seed-0 run is the "train" run to the last digit); "demo" = ``python -m ganvo_lite
 demo`` (the same preset and steps on 2 threads: exactly this test's run):
 
-=====================  =======  ========  =========  ====================  ======================
+=====================  =======  ========  =========  ====================  =======================
 run                    abs_rel  yaw corr  yaw ratio  5-frame ATE (pooled)  worst heading drift (%)
-=====================  =======  ========  =========  ====================  ======================
-train = ablation, s 0  0.213    0.928     0.729     0.0308 (0.78x prior)   12
-ablation, seed 1       0.219    0.921     0.774     0.0331 (0.84x)          7
-ablation, seed 2       0.226    0.909     0.730     0.0338 (0.86x)         17
-ablation, seed 3       0.223    0.930     0.621     0.0383 (0.97x)         18
-ablation, seed 4       0.212    0.930     0.782     0.0358 (0.91x)          6
-ablation, seed 5       0.218    0.919     0.657     0.0375 (0.95x)         25
-ablation, seed 0, ATEN 0.221    0.929     0.781     0.0319 (0.81x)         11
-demo, seed 0, 2 thr.   0.222    0.915     0.846     0.0326 (0.83x)         16
-demo, seed 0, 2, ATEN  0.204    0.902     0.819     0.0343 (0.87x)         12
-=====================  =======  ========  =========  ====================  ======================
+=====================  =======  ========  =========  ====================  =======================
+train = ablation, s 0  0.213    0.928     0.729      0.0308 (0.78x prior)  12
+ablation, seed 1       0.219    0.921     0.774      0.0331 (0.84x)        7
+ablation, seed 2       0.226    0.909     0.730      0.0338 (0.86x)        17
+ablation, seed 3       0.223    0.930     0.621      0.0383 (0.97x)        18
+ablation, seed 4       0.212    0.930     0.782      0.0358 (0.91x)        6
+ablation, seed 5       0.218    0.919     0.657      0.0375 (0.95x)        25
+seed 0, 1 thr., ATEN   0.221    0.929     0.781      0.0319 (0.81x)        11
+demo, seed 0, 2 thr.   0.222    0.915     0.846      0.0326 (0.83x)        16
+demo, seed 0, 2, ATEN  0.204    0.902     0.819      0.0343 (0.87x)        12
+=====================  =======  ========  =========  ====================  =======================
 
 (ATEN: ``ATEN_CPU_CAPABILITY=default``, torch's portable kernels, as another CPU may run it. Constant depth
-abs_rel 0.489; straight constant-speed ATE 0.0393; untrained pose net ATE 1.27-1.32. With one translation
-scale (the previous preset) eight runs gave ATE 0.89-1.05x the prior, two of them above it; before the
-mirrored snippets 1.1-1.8x. Before the mirrored snippets a portable-kernel seed-0 run reached abs_rel 0.280,
-which is why the depth bound is 0.30.)
+abs_rel 0.489; straight constant-speed ATE 0.0393; untrained pose net ATE 1.12 (seed 0; seed 1: 1.27; with
+one translation scale 1.27-1.32). With one translation scale (the previous preset) eight runs gave ATE
+0.89-1.05x the prior, two of them above it; before the mirrored snippets 1.1-1.8x. Before the mirrored
+snippets a portable-kernel seed-0 run reached abs_rel 0.280, which is why the depth bound is 0.30.)
 
 Issue 11 asks for a yaw correlation >= 0.8 and an ATE below the constant-speed prior: every run above meets
 both. This test asserts them and what every run met, with a margin:
