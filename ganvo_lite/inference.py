@@ -11,7 +11,8 @@ trajectory means the same everywhere.
 - :func:`predict_depth`: depth in metres (the network's own scale) at each image's input size.
 - :func:`predict_pose_vectors` / :func:`predict_snippets` / :func:`predict_trajectory`: the pose net
   over every window of a frame sequence, its 5-frame ATE snippets (chained from 3-frame windows, or
-  direct from 5-frame windows) and the full trajectory.
+  direct from 5-frame windows) and the full trajectory; :func:`reads_snippets` says whether a net takes
+  a given snippet length (a ``pose_input="stacked"`` net reads only its own).
 
 Frames may be a tensor ``(M, 3, h, w)`` or any sequence-like object with ``len()`` and indexing that
 returns ``(3, h, w)`` tensors (:class:`ImageFiles` over files, :class:`FrameSource` over a dataset), so a
@@ -34,7 +35,7 @@ from .errors import DataFormatError
 from .fileio import read_png
 
 __all__ = ["IMAGE_SUFFIXES", "find_images", "read_frame", "load_frames", "resize_frames", "ImageFiles", "FrameSource",
-           "predict_depth", "predict_pose_vectors", "predict_snippets", "predict_trajectory"]
+           "predict_depth", "predict_pose_vectors", "predict_snippets", "predict_trajectory", "reads_snippets"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")  #: what :func:`find_images` picks up in a folder
 
@@ -210,6 +211,13 @@ def predict_depth(depth_net, images, size: tuple[int, int] | None = None, batch_
                 dj = ev.resize_depth(dj, tuple(img.shape[1:])).astype(np.float32)
             out.append(dj)
     return out
+
+
+def reads_snippets(pose_net, num_frames: int) -> bool:
+    """Whether ``pose_net`` takes ``num_frames``-frame snippets: :meth:`PoseRegressor.reads` (a
+    ``pose_input="stacked"`` net reads only its own length), True for a module without that method."""
+    reads = getattr(pose_net, "reads", None)
+    return True if reads is None else bool(reads(num_frames))
 
 
 @torch.no_grad()

@@ -193,6 +193,57 @@ def test_pose_temporal_none_has_no_lstm_and_no_mixing():
         ModelConfig(pose_temporal="gru")
 
 
+def test_pose_stacked_input_reads_the_whole_snippet_once():
+    """The ``pose_input="stacked"`` ablation: the CNN reads the N frames concatenated in temporal order
+    (3N channels, [-1, 1]) once per snippet, and its feature is the LSTMs' input at each of the N-1 steps:
+    compare with the CNN and LSTMs applied by hand; other snippet lengths and the LSTM-less net are refused."""
+    cfg = ModelConfig.preset("mini").replace(pose_input="stacked", pose_frames=3)
+    pose = PoseRegressor(cfg).eval()
+    assert pose.cnn[0].in_channels == 9
+    assert pose.reads(3) and not pose.reads(5) and PoseRegressor(ModelConfig.preset("mini")).reads(5)
+    snip = torch.rand(2, 3, 3, 64, 208)
+    with torch.no_grad():
+        feat = pose.cnn(torch.cat([snip[:, 0], snip[:, 1], snip[:, 2]], dim=1) * 2 - 1).mean(dim=(2, 3))
+        h, _ = pose.lstm1(torch.stack([feat, feat], dim=1))
+        h, _ = pose.lstm2(h)
+        ref = pose.out(h) * pose.output_scale
+        out = pose(snip)
+    assert out.shape == (2, 2, 6) and torch.allclose(out, ref, rtol=1e-4, atol=1e-7)
+    assert not torch.allclose(out[:, 0], out[:, 1])  # the LSTM state tells the two steps apart
+    with pytest.raises(ValueError, match="exactly 3 frames"):
+        pose(torch.rand(1, 5, 3, 64, 208))
+    with pytest.raises(ValueError, match="pose_temporal='lstm'"):
+        ModelConfig(pose_input="stacked", pose_temporal="none")
+    with pytest.raises(ValueError, match="pose_input"):
+        ModelConfig(pose_input="sequence")
+    with pytest.raises(ValueError, match="pose_frames"):
+        ModelConfig(pose_input="stacked", pose_frames=4)
+
+
+def test_pose_grid_pooling_keeps_left_and_right_apart():
+    """The ``pose_pool="grid"`` ablation: the last map averaged onto a 1x2 grid and flattened channel-major
+    (C * 2 features). At 64x416 the map is 1x4, so cell 0 is the mean of columns 0-1 and cell 1 of
+    columns 2-3: compared with those means taken by hand; the same weights run at any image size."""
+    cfg = ModelConfig.preset("mini").replace(pose_pool="grid", pose_grid=(1, 2))
+    pose = PoseRegressor(cfg).eval()
+    C = cfg.pose_channels[-1]
+    assert pose.lstm1.input_size == 2 * C
+    snip = torch.rand(2, 3, 3, 64, 416)
+    with torch.no_grad():
+        fmap = pose.cnn(torch.cat([snip[:, 1], snip[:, 0]], dim=1) * 2 - 1)  # pair 0: (target, source 0)
+        assert fmap.shape[2:] == (1, 4)
+        left, right = fmap[..., :2].mean(dim=(2, 3)), fmap[..., 2:].mean(dim=(2, 3))  # (2, C) each
+        ref = torch.stack([left, right], dim=2).reshape(2, 2 * C)
+        feats = pose.pair_features(snip)
+        assert feats.shape == (2, 2, 2 * C)
+        assert torch.allclose(feats[:, 0], ref, rtol=1e-4, atol=1e-6)
+        assert pose(torch.rand(1, 5, 3, 64, 208)).shape == (1, 4, 6)
+    with pytest.raises(ValueError, match="pose_pool"):
+        ModelConfig(pose_pool="max")
+    with pytest.raises(ValueError, match="pose_grid"):
+        ModelConfig(pose_pool="grid", pose_grid=(0, 2))
+
+
 @pytest.mark.parametrize("temporal", ["lstm", "none"])
 def test_pose_translation_and_rotation_scales(temporal):
     """Hand case: with a zero output weight and a bias of ones, the net returns exactly the scales,
@@ -221,7 +272,8 @@ def test_pose_translation_and_rotation_scales(temporal):
 
 
 @pytest.mark.parametrize("changes", [{}, {"pose_temporal": "none"}, {"pose_rot_scale": 0.1, "pose_scale": 0.02},
-                                     {"pose_side_scale": 0.002}])
+                                     {"pose_side_scale": 0.002}, {"pose_input": "stacked"},
+                                     {"pose_pool": "grid", "pose_grid": (1, 3)}])
 def test_pose_variants_reload_through_load_models(tmp_path, changes):
     """Every pose variant's checkpoint rebuilds through ``load_models`` with identical outputs."""
     from ganvo_lite.config import Config

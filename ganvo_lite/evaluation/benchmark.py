@@ -173,7 +173,9 @@ def sequence_pose_measures(gt_poses, net_snippets, direct_snippets=None,
             (:func:`~ganvo_lite.evaluation.trajectory.snippet_poses_from_vectors`, L = 3 for GANVO).
         direct_snippets: ``(M-N+1, N, 4, 4)`` the net run on N-frame snippets directly (the paper's
             Table I set-up), or ``None`` when L = N (then the same as ``ate``); with ``direct_stride`` k
-            only every k-th of them (an estimate, see :func:`~ganvo_lite.evaluation.pose.sequence_ate`).
+            only every k-th of them (an estimate, see :func:`~ganvo_lite.evaluation.pose.sequence_ate`);
+            ``False`` when the net cannot read N-frame snippets (a "stacked" pose net trained on L frames):
+            ``ate_direct`` is then NaN over 0 snippets.
         snippet_length: N, the ATE snippet length (5).
     Returns:
         dict with the floats of :data:`POSE_MEASURES` -- ``ate`` (training windows, chained when L < N),
@@ -186,7 +188,10 @@ def sequence_pose_measures(gt_poses, net_snippets, direct_snippets=None,
     """
     G = as_poses(gt_poses, "gt_poses")
     ate = sequence_ate(G, snippets_for_ate(net_snippets, snippet_length))
-    direct = ate if direct_snippets is None else sequence_ate(G, direct_snippets, stride=direct_stride)
+    if direct_snippets is False:
+        direct = {"mean": float("nan"), "std": float("nan"), "num_snippets": 0, "per_snippet": []}
+    else:
+        direct = ate if direct_snippets is None else sequence_ate(G, direct_snippets, stride=direct_stride)
     traj = trajectory_from_snippets(net_snippets)
     yaw = yaw_errors(G, traj)
     length = float(path_length(G)[-1])

@@ -86,6 +86,23 @@ class ModelConfig:
     # Temporal model over the N-1 pair features: "lstm" (the paper: two stacked LSTMs) or "none" (an
     # ablation, not GANVO: each pair's CNN feature goes straight to the linear output, SfMLearner's pose CNN).
     pose_temporal: str = "lstm"
+    # What the pose CNN reads (issue 11 ablation): "pairs" = each (target, source) pair stacked as 6 channels,
+    # one CNN pass per source, the N-1 pair features are the LSTMs' sequence (works for any N); "stacked" =
+    # the whole snippet of pose_frames frames stacked as 3*pose_frames channels, one CNN pass per snippet
+    # (SfMLearner's pose net input, one reading of the paper's "features from the input frame sequences"),
+    # its feature fed to the LSTMs at each of the N-1 steps. "stacked" needs the LSTMs (their state tells the
+    # steps apart) and reads only snippets of exactly pose_frames frames. Measured in the mini preset (seeds
+    # 0-3, README "Pose"): ATE 0.0343 +- 0.0032 (pairs: 0.0340), yaw correlation 0.87 (0.92): not better.
+    pose_input: str = "pairs"
+    # How the pose CNN's last map becomes the LSTMs' input (issue 11 ablation): "mean" = a global average over
+    # space (any image size, C features); "grid" = an adaptive average onto a pose_grid (h, w) grid, flattened
+    # (C*h*w features), so the LSTMs see *where* the image moved (a turn and a sideways step move the left and
+    # right halves alike and differently); at 64x208 the last map is 1x2, exactly the default grid. Measured
+    # in the mini preset (seeds 0-3): ATE 0.0355 +- 0.0034 (mean: 0.0340), yaw correlation 0.94: not better.
+    pose_pool: str = "mean"
+    pose_grid: tuple = (1, 2)
+    # Frames per snippet of a "stacked" pose net (the CNN's input is 3 * pose_frames channels); unused by "pairs".
+    pose_frames: int = 3
     # The 3 translation outputs per source are multiplied by this, so training starts near identity motion
     # (translation ~1 cm-equivalent at init) instead of random large motions (SfMLearner: 0.01).
     pose_scale: float = 0.01
@@ -157,6 +174,17 @@ class ModelConfig:
             raise ValueError(f"enc_activation must be 'leaky_relu' or 'relu', got {self.enc_activation!r}")
         if self.pose_temporal not in ("lstm", "none"):
             raise ValueError(f"pose_temporal must be 'lstm' or 'none', got {self.pose_temporal!r}")
+        if self.pose_input not in ("pairs", "stacked"):
+            raise ValueError(f"pose_input must be 'pairs' or 'stacked', got {self.pose_input!r}")
+        if self.pose_pool not in ("mean", "grid"):
+            raise ValueError(f"pose_pool must be 'mean' or 'grid', got {self.pose_pool!r}")
+        if len(self.pose_grid) != 2 or min(self.pose_grid) < 1:
+            raise ValueError(f"pose_grid must be two sizes >= 1, got {self.pose_grid}")
+        if self.pose_frames < 3 or self.pose_frames % 2 == 0:
+            raise ValueError(f"pose_frames must be odd and >= 3, got {self.pose_frames}")
+        if self.pose_input == "stacked" and self.pose_temporal != "lstm":
+            raise ValueError("pose_input='stacked' needs pose_temporal='lstm' (one feature per snippet: only the "
+                             "LSTMs' state tells its N-1 output steps apart)")
         if not (self.pose_scale > 0 and self.pose_rot_scale > 0):
             raise ValueError(f"pose_scale and pose_rot_scale must be > 0, got {self.pose_scale}, {self.pose_rot_scale}")
         if self.pose_side_scale is not None and not self.pose_side_scale > 0:

@@ -2,8 +2,9 @@
 
 For a snippet of N frames the target is the centre frame ``N // 2`` and the sources are the other frames in
 temporal order (design.md section 3). For each source the CNN reads the pair stacked as 6 channels, so one
-set of weights serves every N; it ends in a global average over space, which gives a feature vector of the
-same length at any image size (the paper: "not limited to any specific image size at test time"). The N-1
+set of weights serves every N; it ends in a global average over space (the default ``pose_pool``), which
+gives a feature vector of the same length at any image size (the paper: "not limited to any specific image
+size at test time"). The N-1
 pair features form a sequence, in the sources' temporal order, that two stacked LSTMs read; at each step a
 linear output layer gives the 6 numbers ``[tx, ty, tz, rx, ry, rz]`` of ``T_tgt_to_src`` (Euler angles,
 radians), in total the paper's 6*(N-1) output channels. The translation outputs are scaled by
@@ -30,6 +31,12 @@ with rotation 10x cheaper the net still put part of each turn into ``tx`` (its s
 own yaw on the held-out routes, the truth's 0.4-0.6x). The mini preset uses 0.0005 (1/20 of ``ty``, ``tz``);
 measured in the config's comment.
 
+Two more ablations of issue 11 (config switches, measured in README "Pose"; neither in a preset):
+``pose_input = "stacked"`` lets the CNN read the whole snippet stacked as 3N channels once (SfMLearner's pose
+input; one reading of the paper's "features from the input frame sequences") and feeds that one feature to the
+LSTMs at each of the N-1 steps; ``pose_pool = "grid"`` replaces the global average by an average onto a small
+grid (``pose_grid``, 1x2 = the whole last map at 64x208), flattened, so the LSTMs see where the image moved.
+
 ``pose_temporal = "none"`` (an ablation, not GANVO) replaces the two LSTMs by nothing: each pair's CNN
 feature goes straight through the linear output layer, as in SfMLearner's pose CNN.
 
@@ -55,7 +62,10 @@ class PoseRegressor(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         layers = []
-        c_in = 6  # target and source RGB stacked
+        self.input_mode = cfg.pose_input
+        self.frames = cfg.pose_frames
+        # "pairs": target and source RGB stacked; "stacked": every frame of the snippet stacked
+        c_in = 6 if self.input_mode == "pairs" else 3 * self.frames
         for c_out, k in zip(cfg.pose_channels, cfg.pose_kernels):
             layers.append(nn.Conv2d(c_in, c_out, k, stride=2, padding=k // 2, bias=not cfg.pose_batch_norm))
             if cfg.pose_batch_norm:
@@ -63,6 +73,9 @@ class PoseRegressor(nn.Module):
             layers.append(nn.ReLU(inplace=True))
             c_in = c_out
         self.cnn = nn.Sequential(*layers)
+        self.grid = tuple(cfg.pose_grid) if cfg.pose_pool == "grid" else None
+        if self.grid is not None:
+            c_in = c_in * self.grid[0] * self.grid[1]
         self.temporal = cfg.pose_temporal
         if self.temporal == "lstm":
             self.lstm1 = nn.LSTM(c_in, cfg.lstm_hidden, batch_first=True)
@@ -99,11 +112,30 @@ class PoseRegressor(nn.Module):
         buf[:, t:, 3:] = frames[:, t + 1:]
         return buf.reshape(B * (N - 1), 6, H, W)
 
+    def reads(self, num_frames: int) -> bool:
+        """Whether the net reads snippets of ``num_frames`` frames (any odd N >= 3 for "pairs"; exactly
+        ``pose_frames`` for "stacked", whose CNN input has 3 * pose_frames channels)."""
+        ok = num_frames >= 3 and num_frames % 2 == 1
+        return ok and (self.input_mode == "pairs" or num_frames == self.frames)
+
+    def make_stack(self, snippet: torch.Tensor) -> torch.Tensor:
+        """``(B, N, 3, H, W)`` in [0, 1] -> ``(B, 3N, H, W)`` in [-1, 1]: the frames stacked in temporal order
+        (the "stacked" input), in the CNN's memory layout."""
+        B, N, _, H, W = snippet.shape
+        x = snippet.mul(2.0).sub_(1.0).reshape(B, 3 * N, H, W)
+        return x.contiguous(memory_format=torch.channels_last) if self.channels_last else x
+
     def pair_features(self, snippet: torch.Tensor) -> torch.Tensor:
-        """``(B, N, 3, H, W)`` -> CNN features of the (target, source) pairs ``(B, N-1, C)``."""
+        """``(B, N, 3, H, W)`` -> CNN features of the (target, source) pairs ``(B, N-1, F)`` (:meth:`pool`)."""
         B, N = snippet.shape[:2]
-        x = self.cnn(self.make_pairs(snippet))  # (B*(N-1), C, h, w)
-        return x.mean(dim=(2, 3)).reshape(B, N - 1, -1)  # global average over space
+        return self.pool(self.cnn(self.make_pairs(snippet))).reshape(B, N - 1, -1)
+
+    def pool(self, x: torch.Tensor) -> torch.Tensor:
+        """The CNN's last map ``(b, C, h, w)`` -> ``(b, F)``: a global average over space (F = C) or, with
+        ``pose_pool="grid"``, an adaptive average onto the grid, flattened (F = C * grid h * grid w)."""
+        if self.grid is None:
+            return x.mean(dim=(2, 3))
+        return nn.functional.adaptive_avg_pool2d(x, self.grid).flatten(1)
 
     def forward(self, snippet: torch.Tensor) -> torch.Tensor:
         if not isinstance(snippet, torch.Tensor) or snippet.dim() != 5 or snippet.shape[2] != 3:
@@ -112,7 +144,15 @@ class PoseRegressor(nn.Module):
         if snippet.shape[1] < 3 or snippet.shape[1] % 2 == 0:
             raise ValueError(f"snippet must hold an odd number N >= 3 of frames (target = centre), "
                              f"got shape {tuple(snippet.shape)}")
-        h = self.pair_features(snippet)  # (B, N-1, C)
+        if self.input_mode == "stacked":
+            B, N = snippet.shape[:2]
+            if N != self.frames:
+                raise ValueError(f"this pose net reads stacked snippets of exactly {self.frames} frames "
+                                 f"(pose_input='stacked', pose_frames={self.frames}), got shape {tuple(snippet.shape)}")
+            feat = self.pool(self.cnn(self.make_stack(snippet)))  # (B, F)
+            h = feat[:, None].expand(B, N - 1, feat.shape[1])  # the snippet's feature at every LSTM step
+        else:
+            h = self.pair_features(snippet)  # (B, N-1, C)
         if self.temporal == "lstm":
             h, _ = self.lstm1(h)  # (B, N-1, hidden)
             h, _ = self.lstm2(h)  # (B, N-1, hidden)

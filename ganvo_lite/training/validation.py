@@ -59,7 +59,7 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
     Per sequence: ``ate_<name>`` (5-frame ATE from the training-length windows, chained when
     shorter: the number training has always logged), ``ate_direct_<name>`` (the net run on
     5-frame snippets directly, the paper's Table I set-up; estimated on every :data:`DIRECT_STRIDE`-th
-    snippet), the yaw measures of
+    snippet; NaN for a ``pose_input="stacked"`` net, which reads only its training length), the yaw measures of
     :func:`ganvo_lite.evaluation.yaw_errors` on the chained full trajectory (``yaw_corr_<name>``,
     ``yaw_ratio_<name>``, ``heading_gt_deg_<name>``, ``heading_pred_deg_<name>``,
     ``heading_err_deg_<name>``, ``heading_err_pct_<name>``, ``turn_gt_deg_<name>``, ``heading_drift_deg_<name>``,
@@ -78,8 +78,12 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
     for seq in sequences:
         name, gt, images = seq["name"], seq["poses"], seq["images"]
         net = ev.snippet_poses_from_vectors(inference.predict_pose_vectors(pose_net, images, train_length))
-        direct = (None if train_length == snippet_length else
-                  inference.predict_snippets(pose_net, images, snippet_length, snippet_length, stride=DIRECT_STRIDE))
+        if train_length == snippet_length:
+            direct = None
+        elif not inference.reads_snippets(pose_net, snippet_length):
+            direct = False  # a "stacked" net reads only its training length: ate_direct NaN
+        else:
+            direct = inference.predict_snippets(pose_net, images, snippet_length, snippet_length, stride=DIRECT_STRIDE)
         m = ev.sequence_pose_measures(gt, net, direct, snippet_length, direct_stride=DIRECT_STRIDE)
         out.update({f"{k}_{name}": m[k] for k in ev.POSE_MEASURES})
         d = m["details"]
@@ -90,7 +94,7 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
         yaw_g.append(ev.frame_yaws(gt))
         yaw_p.append(ev.frame_yaws(d["trajectory"]))
     out["ate"] = float(np.mean(pooled))
-    out["ate_direct"] = float(np.mean(pooled_direct))
+    out["ate_direct"] = float(np.mean(pooled_direct)) if pooled_direct else float("nan")
     g, p = np.concatenate(yaw_g), np.concatenate(yaw_p)
     out["yaw_corr"] = ev.yaw_correlation(g, p)
     out["yaw_ratio"] = float(p.std() / g.std()) if g.std() > ev.YAW_STD_MIN else float("nan")
