@@ -51,6 +51,11 @@ class LossConfig:
     disc_every: int = 1              # D is updated every k-th GAN step (the generator's term every step)
     ssim_weight: float = 0.0         # share of (1-SSIM)/2 in the photometric error (0 = paper's L1; monodepth2 0.85)
     smoothness_weight: float = 0.0   # edge-aware disparity smoothness weight (0 = off; monodepth2 uses 1e-3)
+    # weight of losses.step_length_consistency (0 = off): consecutive predicted steps of similar length, a
+    # constant-speed prior against the pose net's noisy step lengths (issue 11 ablation; not in the paper).
+    # Measured in the mini preset, seeds 0-1: 0.002 worse (yaw correlation 0.87 against 0.92-0.93), 0.02 and 0.1
+    # collapsed the depth (its scale-free gradient is large while the predicted steps are small)
+    step_consistency_weight: float = 0.0
     min_reprojection: bool = False   # per-pixel min over sources instead of the sum (monodepth2 occlusion trick)
     automask: bool = False           # drop pixels better explained by the unwarped source (static scenes)
     multiscale: bool = True          # L_g at every depth-net output scale, upsampled to full res (monodepth2)
@@ -64,6 +69,9 @@ class TrainConfig:
     batch_size: int = 8              # paper: mini-batch size 8 (per process under torchrun)
     lr: float = 2e-4                 # E/G/pose Adam lr; the paper's printed "0.1" is a typo (1e-4..2e-4 elsewhere)
     lr_disc: float = 2e-4            # D's Adam lr (DCGAN's 2e-4)
+    # the pose net's lr = lr x this (1 = one optimiser group for E, G and pose); 2 and 0.5 were both worse in
+    # the mini preset (issue 11, seeds 0-1: yaw correlation 0.70-0.92 against 0.92-0.93)
+    pose_lr_scale: float = 1.0
     lr_decay_every: int = 0          # multiply both lrs by lr_decay every this many steps (0 = constant lr)
     lr_decay: float = 0.5            # step-decay factor (stateless in the step, so resume stays exact)
     adam_beta1: float = 0.9          # paper: beta1 = 0.9
@@ -103,6 +111,10 @@ class DataConfig:
     # with augment: mirror half the training snippets left-right (yaw and sideways motion change sign), so
     # the net cannot keep a one-sided yaw / sideways bias (issue 11); not in the paper (SfMLearner: none)
     hflip: bool = False
+    # with augment: zoom up to 1 + max_scale, then crop back to (height, width) (SfMLearner: 0.15). The pose net
+    # is not told the focal length, so the zoom also blurs how many pixels a degree of yaw moves; yet without it
+    # (0) the mini preset did worse (seeds 0-3: ATE 0.0368 against 0.0340, yaw correlation 0.88 against 0.92)
+    max_scale: float = 0.15
     cache_frames: bool = False        # keep decoded training frames in memory (mini: ~130 MB, 4x faster items)
     val_max_frames: int = 0           # cap on validation snippets per set (0 = all); keeps validation cheap
 

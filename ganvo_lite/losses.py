@@ -18,7 +18,8 @@ per-pixel error, and a mask of zeros contributes nothing (``0 / max(count, 1)``)
 
 Optional extras, all off by default (:class:`ganvo_lite.config.LossConfig`): an SSIM term mixed into the
 photometric error, edge-aware smoothness of the mean-normalised disparity, the per-pixel minimum over
-sources, and auto-masking of pixels that look better unwarped (static camera / objects moving with it).
+sources, auto-masking of pixels that look better unwarped (static camera / objects moving with it), and a
+step-length consistency term on the pose (:func:`step_length_consistency`; not in the paper, issue 11).
 """
 from __future__ import annotations
 
@@ -35,6 +36,7 @@ __all__ = [
     "photometric_error",
     "view_reconstruction_loss",
     "smoothness_loss",
+    "step_length_consistency",
     "discriminator_loss",
     "generator_adversarial_loss",
     "patch_weights",
@@ -160,6 +162,29 @@ def smoothness_loss(depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
         if d.numel():  # a 1-pixel-high or -wide map has no neighbours along that axis
             total = total + (d * torch.exp(-i)).mean()
     return total
+
+
+def step_length_consistency(T_tgt_to_src: Sequence[torch.Tensor], target_index: int) -> torch.Tensor:
+    """How unevenly the pose net spaces a snippet's frames: a scalar (a motion prior, not in the paper).
+
+    The camera centre of source k in the target's coordinates is ``c_k = -R_k^T t_k`` (``T_k = [R_k | t_k]``
+    maps target coordinates to source k's), the target's is 0; with the frames in temporal order the steps
+    are ``s_i = |c_{i+1} - c_i|``. Returns ``mean_i |s_{i+1} - s_i| / mean(s)`` over the batch, gradients
+    through both: scale-free (monocular translation has no unit), so it cannot be lowered by shrinking every
+    step (with the mean detached it could, and measured, it did: the translation collapsed to zero motion).
+    A car's speed changes by a few % between frames, so the true value is small.
+
+    Args:
+        T_tgt_to_src: N-1 ``(B, 4, 4)`` transforms, sources in temporal order (the target left out).
+        target_index: position of the target among the N frames (N // 2).
+    """
+    if len(T_tgt_to_src) < 2:
+        raise ValueError(f"need at least 2 sources (3 frames) for two steps, got {len(T_tgt_to_src)}")
+    centres = [-(T[:, :3, :3].transpose(1, 2) @ T[:, :3, 3:])[..., 0] for T in T_tgt_to_src]  # (B, 3) each
+    centres.insert(target_index, torch.zeros_like(centres[0]))
+    c = torch.stack(centres, dim=1)  # (B, N, 3)
+    steps = (c[:, 1:] - c[:, :-1]).norm(dim=-1)  # (B, N-1)
+    return (steps[:, 1:] - steps[:, :-1]).abs().mean() / steps.mean().clamp(min=1e-8)
 
 
 def _bce_mean(logits: torch.Tensor, label: float, weight: torch.Tensor | None) -> torch.Tensor:

@@ -147,6 +147,17 @@ def test_augmentation_reproducible(raw_root):
     np.testing.assert_allclose(a["K_inv"].numpy() @ a["K"].numpy(), np.eye(3), atol=1e-5)
 
 
+def test_max_scale_zero_keeps_the_intrinsics(raw_root):
+    """``max_scale=0`` (``data.max_scale``): augmented snippets keep the resized K (no zoom, no crop shift),
+    and a negative zoom is refused."""
+    plain = SnippetDataset.from_kitti_raw(raw_root, [NAME], size=(10, 30))[2]
+    still = SnippetDataset.from_kitti_raw(raw_root, [NAME], size=(10, 30), augment=True, seed=5, max_scale=0.0)[2]
+    assert torch.equal(still["K"], plain["K"])
+    assert not torch.equal(still["imgs"], plain["imgs"])  # the photometric jitter still runs
+    with pytest.raises(ValueError, match="max_scale"):
+        SnippetDataset.from_kitti_raw(raw_root, [NAME], size=(10, 30), max_scale=-0.1)
+
+
 def test_scale_crop_intrinsics_by_hand():
     img = np.zeros((10, 20, 3), np.uint8)
     K = np.array([[10.0, 0, 10], [0, 10, 5], [0, 0, 1]])

@@ -216,3 +216,33 @@ def test_log_depth_spread_hand_value():
     # logs 0, 1, 0, 1: unbiased std = sqrt(1/3)
     assert losses.log_depth_spread(depth).item() == pytest.approx(math.sqrt(1 / 3), rel=1e-6)
     assert losses.log_depth_spread(torch.full((2, 1, 3, 3), 5.0)).item() == pytest.approx(0.0, abs=1e-6)
+
+
+def _motion(R: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+    """T_tgt_to_src (4, 4) of a source camera at centre ``c`` (target coordinates) with rotation ``R``
+    (source-to-target): x_src = R^T (x_tgt - c)."""
+    T = torch.eye(4)
+    T[:3, :3], T[:3, 3] = R.T, -R.T @ c
+    return T
+
+
+def test_step_length_consistency_by_hand():
+    """Frames at z = -1, 0 (target), +2 along the axis: steps 1 and 2, so |2 - 1| / mean(1, 2) = 2/3;
+    evenly spaced frames give 0, whatever the rotations and the overall scale."""
+    I3 = torch.eye(3)
+    T = [_motion(I3, torch.tensor([0.0, 0, -1]))[None], _motion(I3, torch.tensor([0.0, 0, 2]))[None]]
+    assert losses.step_length_consistency(T, 1).item() == pytest.approx(2 / 3, rel=1e-6)
+    a = 0.3
+    Ry = torch.tensor([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    even = [_motion(Ry.T, torch.tensor([-0.5, 0, -5.0]))[None], _motion(Ry, torch.tensor([0.5, 0, 5.0]))[None]]
+    assert losses.step_length_consistency(even, 1).item() == pytest.approx(0.0, abs=1e-6)
+    # 5 frames, target in the middle, centres at z = -3, -1, 0, 1, 4: steps 2, 1, 1, 3 -> (1 + 0 + 2) / 3 / 1.75
+    T5 = [_motion(I3, torch.tensor([0.0, 0, z]))[None] for z in (-3.0, -1.0, 1.0, 4.0)]
+    assert losses.step_length_consistency(T5, 2).item() == pytest.approx(1.0 / 1.75, rel=1e-6)
+    # scale-free: no gradient along "every translation larger" (it must not pull the steps to zero)
+    P = [t.clone().requires_grad_(True) for t in T]
+    losses.step_length_consistency(P, 1).backward()
+    radial = sum(float((p.grad[0, :3, 3] * p.detach()[0, :3, 3]).sum()) for p in P)
+    assert abs(radial) < 1e-6 and any(float(p.grad.abs().sum()) > 0.1 for p in P)
+    with pytest.raises(ValueError, match="2 sources"):
+        losses.step_length_consistency(T[:1], 1)

@@ -239,7 +239,9 @@ class SnippetDataset(Dataset):
         self.augment = augment
         self.hflip = bool(hflip)
         self.seed = int(seed)
-        self.max_scale = max_scale
+        if not max_scale >= 0:  # also catches NaN
+            raise ValueError(f"max_scale must be >= 0 (zoom up to 1 + max_scale), got {max_scale}")
+        self.max_scale = float(max_scale)
         self.jitter = dict(brightness=brightness, contrast=contrast, saturation=saturation, gamma=gamma)
         self.epoch = 0
         have_depth = all(s.depth is not None for s in self.samples)

@@ -75,7 +75,7 @@ def build_train_set(cfg: Config):
     """The training snippets of ``cfg.data`` (see the module docstring)."""
     root, d = data_root(cfg), cfg.data
     common = dict(snippet_length=d.snippet_length, size=(d.height, d.width), augment=d.augment, hflip=d.hflip,
-                  seed=cfg.train.seed, load_poses=False)
+                  max_scale=d.max_scale, seed=cfg.train.seed, load_poses=False)
     if is_prepared(root):
         return PreparedSnippetDataset(root, "train", **common)
     klass = CachedSnippetDataset if d.cache_frames else SnippetDataset

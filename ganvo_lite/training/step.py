@@ -20,7 +20,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 
 from .. import losses
-from ..config import Config, LossConfig
+from ..config import Config, ConfigError, LossConfig
 from ..errors import NonFiniteLossError
 from ..geometry import inverse_warp_fused, pose_vec_to_mat
 
@@ -39,7 +39,14 @@ class Optimisers:
 
 def make_optimisers(models: dict, cfg: Config) -> Optimisers:
     t = cfg.train
-    gen_params = list(models["depth"].parameters()) + list(models["pose"].parameters())
+    if not t.pose_lr_scale > 0:
+        raise ConfigError(f"train.pose_lr_scale must be > 0, got {t.pose_lr_scale}")
+    if t.pose_lr_scale == 1.0:  # one group, as every checkpoint before the option was written with
+        gen_params = list(models["depth"].parameters()) + list(models["pose"].parameters())
+    else:  # the pose net's own group; "lr_scale" keeps the ratio through the decay schedule (_set_lr)
+        gen_params = [{"params": list(models["depth"].parameters())},
+                      {"params": list(models["pose"].parameters()), "lr": t.lr * t.pose_lr_scale,
+                       "lr_scale": t.pose_lr_scale}]
     gen = torch.optim.Adam(gen_params, lr=t.lr, betas=(t.adam_beta1, t.adam_beta2), weight_decay=t.weight_decay)
     disc = None
     if cfg.loss.gan:
@@ -81,7 +88,7 @@ def learning_rates(cfg: Config, step: int) -> tuple[float, float]:
 def _set_lr(opt: torch.optim.Optimizer | None, lr: float) -> None:
     if opt is not None:
         for group in opt.param_groups:
-            group["lr"] = lr
+            group["lr"] = lr * group.get("lr_scale", 1.0)
 
 
 def split_snippet(imgs: torch.Tensor):
@@ -106,7 +113,8 @@ def forward_snippet(models: dict, batch: dict, cfg: Config, amp: str = "none") -
     batch: ``imgs (B,N,3,H,W)``, ``K (B,3,3)``. Returns a dict with ``target (B,3,H,W)``, ``depths``
     (list of ``(B,1,h,w)``), ``pose (B,N-1,6)``, ``warped``/``valid`` (full-res, scale 0, one per source),
     ``sources`` (the unwarped sources, ``(B,3,H,W)`` each), ``l_g`` (scalar, averaged over scales when
-    ``cfg.loss.multiscale``) and ``l_smooth``.
+    ``cfg.loss.multiscale``), ``l_smooth`` and ``l_step`` (:func:`losses.step_length_consistency`; 0 when its
+    weight is 0).
     """
     imgs, K = batch["imgs"], batch["K"]
     target, sources = split_snippet(imgs)
@@ -141,8 +149,10 @@ def forward_snippet(models: dict, batch: dict, cfg: Config, amp: str = "none") -
     if lc.smoothness_weight > 0:
         for s, depth in enumerate(depths):  # weight 1/2^s: coarse scales cover more pixels per value
             l_smooth = l_smooth + losses.smoothness_loss(depth, target) / 2 ** s
+    l_step = (losses.step_length_consistency(T, imgs.shape[1] // 2) if lc.step_consistency_weight > 0
+              else target.new_zeros(()))
     return {"target": target, "sources": sources, "depths": depths, "pose": pose, "warped": warped0,
-            "valid": valid0, "l_g": l_g, "l_smooth": l_smooth}
+            "valid": valid0, "l_g": l_g, "l_smooth": l_smooth, "l_step": l_step}
 
 
 def reconstructed_targets(out: dict) -> torch.Tensor:
@@ -286,7 +296,7 @@ def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_es
             _backward_step(l_disc, models["disc"].parameters(), opts.disc, opts.scalers.get("disc"), tc.grad_clip)
             log["l_disc"] = l_disc
     # --- E/G/pose update (eq. 5): L_g + beta * non-saturating adversarial term ---
-    total = out["l_g"] + lc.smoothness_weight * out["l_smooth"]
+    total = out["l_g"] + lc.smoothness_weight * out["l_smooth"] + lc.step_consistency_weight * out["l_step"]
     if use_gan:
         disc = getattr(models["disc"], "module", models["disc"])  # plain module: no DDP sync for D here
         for p in disc.parameters():  # D is a fixed critic in this half of the step
