@@ -1,7 +1,8 @@
 """Run the GAN / pose ablation of README "The adversarial term": named variants of the mini preset, several seeds.
 
 Each run trains the ``mini`` preset from scratch for ``--steps`` steps on ONE torch thread (validation only at the
-end), then validates on the held-out data of the same dataset root, and appends one JSON line to ``--out``:
+end), then validates on the held-out data of the same dataset root (a run the collapse guard stops is validated where
+it stopped, its ``step`` < ``--steps``), and appends one JSON line to ``--out``:
 ``{"tag", "data", "seed", "sets", "step", "wall_s", <every metric of training.validation.validate>}``.
 ``data/results/ablation.json`` (read by notebook 05) holds the runs of 2026-12-16 made with this recipe by a runner
 that initialised D separately from the other networks: this script (D from ``build_models``, as ``train``) repeats
@@ -28,6 +29,7 @@ import torch
 from ganvo_lite import set_seed
 from ganvo_lite.commands.train import apply_overrides
 from ganvo_lite.config import Config
+from ganvo_lite.errors import DepthCollapseError
 from ganvo_lite.runtime import configure_torch
 from ganvo_lite.training import Trainer
 from ganvo_lite.training.data import build_val_sets
@@ -59,6 +61,16 @@ VARIANTS = {
     "hflip_wide": ["model.pose_channels=16,32,64,128,256,256,256"] + _ONE_T,  # the kitti preset's pose CNN widths
     "hflip_side_2e-3": ["model.pose_side_scale=0.002"],  # the sideways output tx at 1/5 of the other translations
     "hflip_side_5e-4": [],                           # ... at 1/20: the mini preset since issue 11's last round
+    "side_stacked": ["model.pose_input=stacked"],    # the pose CNN reads the whole 3-frame snippet stacked
+    "side_grid": ["model.pose_pool=grid"],           # the last map pooled onto 1x2 cells, not one average
+    "side_nozoom": ["data.max_scale=0"],             # no scale-crop zoom (focal length fixed in training)
+    "side_nobn": ["model.pose_batch_norm=false"],    # no batch norm in the pose CNN
+    "side_k75": ["model.pose_kernels=7,5,3,3,3,3,3"],  # SfMLearner's pose stem kernels (7x7, 5x5, then 3x3)
+    "side_poselr2": ["train.pose_lr_scale=2"],       # the pose net's Adam lr twice the depth net's
+    "side_poselr05": ["train.pose_lr_scale=0.5"],    # ... and half of it
+    "side_step0.1": ["loss.step_consistency_weight=0.1"],  # consecutive steps of similar length (a prior)
+    "side_step0.02": ["loss.step_consistency_weight=0.02"],
+    "side_step0.002": ["loss.step_consistency_weight=0.002"],
 }
 
 
@@ -71,7 +83,10 @@ def run_one(tag: str, root: str, seed: int, steps: int, out_dir: Path, extra: li
     set_seed(seed)
     t0 = time.time()
     trainer = Trainer(cfg, out_dir / f"{tag}_{Path(root).name}_s{seed}", quiet=True)
-    trainer.fit()
+    try:
+        trainer.fit()
+    except DepthCollapseError as exc:  # a measured outcome: validate the networks where the guard stopped them
+        print(f"{tag} seed {seed}: {exc}", flush=True)
     wall = time.time() - t0
     metrics = validate(trainer.models, build_val_sets(cfg), cfg, torch.device("cpu"))
     return {"tag": tag, "data": Path(root).name, "seed": seed, "sets": VARIANTS[tag] + extra,
