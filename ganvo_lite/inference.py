@@ -12,7 +12,8 @@ trajectory means the same everywhere.
 - :func:`predict_pose_vectors` / :func:`predict_snippets` / :func:`predict_trajectory`: the pose net
   over every window of a frame sequence, its 5-frame ATE snippets (chained from 3-frame windows, or
   direct from 5-frame windows) and the full trajectory; :func:`reads_snippets` says whether a net takes
-  a given snippet length (a ``pose_input="stacked"`` net reads only its own).
+  a given snippet length (a ``pose_input="stacked"`` net reads only its own), :func:`predict_direct_snippets`
+  runs the direct set-up where it exists.
 
 Frames may be a tensor ``(M, 3, h, w)`` or any sequence-like object with ``len()`` and indexing that
 returns ``(3, h, w)`` tensors (:class:`ImageFiles` over files, :class:`FrameSource` over a dataset), so a
@@ -35,7 +36,8 @@ from .errors import DataFormatError
 from .fileio import read_png
 
 __all__ = ["IMAGE_SUFFIXES", "find_images", "read_frame", "load_frames", "resize_frames", "ImageFiles", "FrameSource",
-           "predict_depth", "predict_pose_vectors", "predict_snippets", "predict_trajectory", "reads_snippets"]
+           "predict_depth", "predict_pose_vectors", "predict_snippets", "predict_direct_snippets", "predict_trajectory",
+           "reads_snippets"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")  #: what :func:`find_images` picks up in a folder
 
@@ -278,6 +280,20 @@ def predict_snippets(pose_net, frames, snippet_length: int = 3, ate_length: int 
         raise ValueError("stride needs snippet_length == ate_length (chained snippets need every window)")
     vecs = predict_pose_vectors(pose_net, frames, snippet_length, size, batch_size, stride)
     return ev.snippets_for_ate(ev.snippet_poses_from_vectors(vecs), ate_length)
+
+
+def predict_direct_snippets(pose_net, frames, train_length: int = 3, ate_length: int = ev.ATE_SNIPPET_LENGTH,
+                            batch_size: int = 16, stride: int = 1):
+    """The net run on ``ate_length``-frame snippets directly, in the form
+    :func:`evaluation.sequence_pose_measures` takes as ``direct_snippets``: ``None`` when
+    ``train_length == ate_length`` (the chained windows already are that set-up), ``False`` when the net
+    cannot read ``ate_length`` frames (:func:`reads_snippets`: a stacked net), else
+    :func:`predict_snippets`' ``(ceil((M-N+1)/stride), N, 4, 4)``."""
+    if train_length == ate_length:
+        return None
+    if not reads_snippets(pose_net, ate_length):
+        return False
+    return predict_snippets(pose_net, frames, ate_length, ate_length, batch_size=batch_size, stride=stride)
 
 
 def predict_trajectory(pose_net, frames, snippet_length: int = 3, size: tuple[int, int] | None = None,

@@ -191,12 +191,7 @@ def evaluate_pose_task(models, cfg, args, root: Path | None, out: Path, device) 
         source = inference.FrameSource(frames)
         vecs = inference.predict_pose_vectors(models["pose"], source, L, batch_size=args.batch_size)
         net_snippets = ev.snippet_poses_from_vectors(vecs)             # (M-L+1, L, 4, 4)
-        if L == N:
-            direct = None
-        elif not inference.reads_snippets(models["pose"], N):
-            direct = False  # a "stacked" pose net reads only its training length: ate_direct NaN
-        else:
-            direct = inference.predict_snippets(models["pose"], source, N, N, batch_size=args.batch_size)
+        direct = inference.predict_direct_snippets(models["pose"], source, L, N, batch_size=args.batch_size)
         m = ev.sequence_pose_measures(gt, net_snippets, direct, N)
         ate, odo, rpe = m["details"]["ate"], m["details"]["odometry"], m["details"]["rpe"]
         S = M - N + 1

@@ -146,7 +146,7 @@ class PoseRegressor(nn.Module):
                              f"got shape {tuple(snippet.shape)}")
         if self.input_mode == "stacked":
             B, N = snippet.shape[:2]
-            if N != self.frames:
+            if not self.reads(N):
                 raise ValueError(f"this pose net reads stacked snippets of exactly {self.frames} frames "
                                  f"(pose_input='stacked', pose_frames={self.frames}), got shape {tuple(snippet.shape)}")
             feat = self.pool(self.cnn(self.make_stack(snippet)))  # (B, F)

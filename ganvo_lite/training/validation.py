@@ -78,12 +78,7 @@ def pose_metrics(pose_net, sequences: list[dict], device=None, train_length: int
     for seq in sequences:
         name, gt, images = seq["name"], seq["poses"], seq["images"]
         net = ev.snippet_poses_from_vectors(inference.predict_pose_vectors(pose_net, images, train_length))
-        if train_length == snippet_length:
-            direct = None
-        elif not inference.reads_snippets(pose_net, snippet_length):
-            direct = False  # a "stacked" net reads only its training length: ate_direct NaN
-        else:
-            direct = inference.predict_snippets(pose_net, images, snippet_length, snippet_length, stride=DIRECT_STRIDE)
+        direct = inference.predict_direct_snippets(pose_net, images, train_length, snippet_length, stride=DIRECT_STRIDE)
         m = ev.sequence_pose_measures(gt, net, direct, snippet_length, direct_stride=DIRECT_STRIDE)
         out.update({f"{k}_{name}": m[k] for k in ev.POSE_MEASURES})
         d = m["details"]
