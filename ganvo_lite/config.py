@@ -72,8 +72,15 @@ class TrainConfig:
     # the pose net's lr = lr x this (1 = one optimiser group for E, G and pose); 2 and 0.5 were both worse in
     # the mini preset (issue 11, seeds 0-1: yaw correlation 0.70-0.92 against 0.92-0.93)
     pose_lr_scale: float = 1.0
-    lr_decay_every: int = 0          # multiply both lrs by lr_decay every this many steps (0 = constant lr)
-    lr_decay: float = 0.5            # step-decay factor (stateless in the step, so resume stays exact)
+    # How the lrs change over the run (a pure function of the step, so resume stays exact):
+    # "step" = multiply both lrs by lr_decay every lr_decay_every steps, or, when lr_decay_every_fraction > 0,
+    # every that fraction of max_steps (so a longer run gets a proportionally longer schedule);
+    # "cosine" = half a cosine from lr at step 0 to lr * lr_final_ratio at max_steps
+    lr_schedule: Literal["step", "cosine"] = "step"
+    lr_decay_every: int = 0          # "step": multiply both lrs by lr_decay every this many steps (0 = constant lr)
+    lr_decay_every_fraction: float = 0.0  # "step": decay every this share of max_steps instead (0 = use lr_decay_every)
+    lr_decay: float = 0.5            # step-decay factor
+    lr_final_ratio: float = 0.0      # "cosine": lr at max_steps as a share of the starting lr
     adam_beta1: float = 0.9          # paper: beta1 = 0.9
     adam_beta2: float = 0.999        # paper: beta2 = 0.999
     weight_decay: float = 0.0        # none in the paper
@@ -83,6 +90,7 @@ class TrainConfig:
     log_every: int = 50              # steps between CSV log rows (and the progress-bar postfix)
     val_every: int = 2000            # steps between validations on the held-out sequences (0 = never)
     ckpt_every: int = 1000           # steps between checkpoints (always one at the end as well)
+    keep_every: int = 0              # also keep a copy checkpoint_<step>.pt every this many steps (learning curves; 0 = none)
     device: str = "auto"             # "auto" (cuda if available, else cpu), "cpu", "cuda", "cuda:1", ...
     amp: Literal["none", "bf16", "fp16"] = "none"  # mixed precision: "none", "bf16" (autocast) or "fp16" (autocast + GradScaler)
     num_workers: int = 0             # DataLoader worker processes (0 = load in the training process; exact resume)
@@ -142,9 +150,12 @@ class Config:
             cfg.train.batch_size = 4          # fits 2 CPU cores; the prototype learned at batch 4
             # measured on the miniature dataset (notebook 05): at 64x208 lr 1e-3 reaches a given abs_rel
             # ~2x sooner than 2e-4 but oscillates at a constant rate (0.19 at 1250 steps, 0.23 at 1500),
-            # so it is halved every 400 steps
+            # so it is halved, every 40 % of the run: at 1000 steps (the demo, the committed model's first
+            # version, the learning test) every 400 steps. A fixed 400 froze longer runs (lr 1/32 of its
+            # start at step 2000): 4000 steps with the decay every 1600 instead gave held-out abs_rel 0.168
+            # against 0.213 and yaw correlation 0.98-0.99 against 0.92-0.94 (docs/results.md, learning curves)
             cfg.train.lr = 1e-3
-            cfg.train.lr_decay_every = 400
+            cfg.train.lr_decay_every_fraction = 0.4
             cfg.train.max_steps = 2000        # ~6 min on 2 idle cores
             cfg.train.log_every = 25
             cfg.train.val_every = 500

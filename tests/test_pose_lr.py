@@ -46,7 +46,7 @@ def test_pose_lr_scale_sets_the_pose_nets_step(scale):
     assert _median_move(before["depth"], models["depth"]) == pytest.approx(lr, rel=0.05)
     assert _median_move(before["pose"], models["pose"]) == pytest.approx(scale * lr, rel=0.05)
     # the decay schedule keeps the ratio: after the first decay the pose group runs at scale x the decayed lr
-    step = cfg.train.lr_decay_every
+    step = round(cfg.train.lr_decay_every_fraction * cfg.train.max_steps)  # the mini preset's first decay
     train_step(models, opts, _batch(), cfg, losses.BetaEstimator(cfg.loss.beta_momentum), step=step)
     lrs = sorted(g["lr"] for g in opts.gen.param_groups)
     decayed = lr * cfg.train.lr_decay

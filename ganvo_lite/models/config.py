@@ -47,6 +47,10 @@ class ModelConfig:
     # fractional-strided (transposed) 4x4 convolution, so there are as many stages as E has. The last
     # (full-resolution) stage is kept narrow: it runs on H*W pixels and dominates G's cost.
     dec_channels: tuple = (128, 128, 64, 32, 16, 16, 8)
+    # How each G stage doubles the resolution: "transposed" = a fractional-strided 4x4 convolution (the
+    # paper, DCGAN); "nearest" / "bilinear" = resize x2, then a 3x3 convolution (resize-convolution:
+    # every output pixel gets the same taps, so no checkerboard texture from uneven kernel overlap).
+    gen_upsample: str = "transposed"
     # U-Net skip connections from E's stage at the same resolution into G (deviation from the paper,
     # which feeds G only z: without them, unsupervised depth at this training budget stays blurry/flat).
     skips: bool = True
@@ -172,6 +176,8 @@ class ModelConfig:
             raise ValueError(f"need 0 < min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
         if self.enc_activation not in ("leaky_relu", "relu"):
             raise ValueError(f"enc_activation must be 'leaky_relu' or 'relu', got {self.enc_activation!r}")
+        if self.gen_upsample not in ("transposed", "nearest", "bilinear"):
+            raise ValueError(f"gen_upsample must be 'transposed', 'nearest' or 'bilinear', got {self.gen_upsample!r}")
         if self.pose_temporal not in ("lstm", "none"):
             raise ValueError(f"pose_temporal must be 'lstm' or 'none', got {self.pose_temporal!r}")
         if self.pose_input not in ("pairs", "stacked"):

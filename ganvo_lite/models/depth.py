@@ -38,16 +38,23 @@ def conv_bn_act(c_in: int, c_out: int, kernel: int, stride: int, act: nn.Module)
     )
 
 
-def upconv_bn_relu(c_in: int, c_out: int) -> nn.Sequential:
-    """Fractional-strided 4x4 convolution (stride 2: ``H_out = 2 H_in``) -> BatchNorm -> ReLU.
+def upconv_bn_relu(c_in: int, c_out: int, mode: str = "transposed") -> nn.Sequential:
+    """x2 upsampling ``(B, c_in, h, w) -> (B, c_out, 2h, 2w)`` -> BatchNorm -> ReLU.
 
-    A 4x4 kernel with stride 2 gives every output pixel the same number of taps (2x2), which avoids the
-    checkerboard pattern of 3x3 transposed convolutions."""
-    return nn.Sequential(
-        nn.ConvTranspose2d(c_in, c_out, 4, stride=2, padding=1, bias=False),
-        nn.BatchNorm2d(c_out),
-        nn.ReLU(inplace=True),
-    )
+    ``mode="transposed"``: a fractional-strided 4x4 convolution (stride 2), the paper's. Every output pixel
+    gets 2x2 taps, but the taps come from different kernel weights on even and odd pixels, so the output
+    can still carry a 2-pixel periodic texture (the checkerboard), and stacked stages repeat it at every
+    scale. ``"nearest"`` / ``"bilinear"``: resize x2, then a 3x3 convolution: one kernel for every output
+    pixel, so no such texture can come from the layer itself."""
+    if mode == "transposed":
+        up = [nn.ConvTranspose2d(c_in, c_out, 4, stride=2, padding=1, bias=False)]
+    elif mode in ("nearest", "bilinear"):
+        resize = (nn.Upsample(scale_factor=2, mode="nearest") if mode == "nearest"
+                  else nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False))
+        up = [resize, nn.Conv2d(c_in, c_out, 3, padding=1, bias=False)]
+    else:
+        raise ValueError(f"mode must be 'transposed', 'nearest' or 'bilinear', got {mode!r}")
+    return nn.Sequential(*up, nn.BatchNorm2d(c_out), nn.ReLU(inplace=True))
 
 
 def tanh_to_disparity(t: torch.Tensor, min_depth: float, max_depth: float) -> torch.Tensor:
@@ -120,7 +127,7 @@ class Generator(nn.Module):
         c_in = cfg.enc_channels[-1]
         for j, c_out in enumerate(cfg.dec_channels):
             scale = n - 1 - j  # this stage's output is at 1/2^scale of the input
-            self.ups.append(upconv_bn_relu(c_in, c_out))
+            self.ups.append(upconv_bn_relu(c_in, c_out, cfg.gen_upsample))
             if cfg.skips and scale > 0:
                 c_skip = cfg.enc_channels[scale - 1]
                 self.merges[str(scale)] = conv_bn_act(c_out + c_skip, c_out, 3, 1, nn.ReLU(inplace=True))

@@ -4,6 +4,7 @@
 ``out_dir``:
 
 * ``checkpoint.pt`` — every ``ckpt_every`` steps and at the end (atomic: temporary file + ``os.replace``);
+* ``checkpoint_<step>.pt`` — kept copies every ``keep_every`` steps, when set (learning curves);
 * ``log.csv`` — one row every ``log_every`` steps (losses, beta, D's outputs, log-depth spread);
 * ``val.csv`` — one row per validation (held-out abs_rel, 5-frame ATE);
 * ``config.json`` — the run's config (also stored inside every checkpoint).
@@ -201,13 +202,15 @@ class Trainer:
         self.wall_time = float(state.get("wall_time", 0.0))
         self.metrics = dict(state.get("metrics", {}))
 
-    def save(self) -> Path | None:
-        """Write ``checkpoint.pt`` (rank 0 only; every rank takes part in the buffer sync)."""
+    def save(self, path: str | os.PathLike | None = None) -> Path | None:
+        """Write ``checkpoint.pt`` (or ``path``: the kept copies of ``train.keep_every``) atomically (rank 0
+        only; every rank takes part in the buffer sync)."""
         state = self.state_dict()
-        self._saved_step = self.step
+        if path is None:
+            self._saved_step = self.step
         if self.rank != 0:
             return None
-        return save_checkpoint(self.checkpoint_path, state)
+        return save_checkpoint(self.checkpoint_path if path is None else path, state)
 
     def resume(self, path: str | os.PathLike | None = None) -> bool:
         """Continue from ``path`` (default ``out_dir/checkpoint.pt``); False when there is none yet."""
@@ -368,6 +371,8 @@ class Trainer:
                     stop = self.step >= max_steps or self._should_stop(start, max_minutes)
                     if self.step % t.ckpt_every == 0 or stop:
                         self.save()
+                    if t.keep_every > 0 and self.step % t.keep_every == 0:
+                        self.save(self.out_dir / f"checkpoint_{self.step:07d}.pt")
                     if stop:
                         break
                 else:  # epoch finished

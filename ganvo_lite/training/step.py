@@ -13,6 +13,7 @@ Both updates reuse one forward pass of the depth and pose networks.
 from __future__ import annotations
 
 import contextlib
+import math
 from dataclasses import dataclass, field
 
 import torch
@@ -78,11 +79,35 @@ def _check_disc_variant(disc, lc: LossConfig) -> None:
                          "models.build_models(cfg)")
 
 
+def lr_factor(train_cfg, step: int) -> float:
+    """The share of the starting lr in use at ``step`` (0-based count of steps done), from ``train_cfg``'s
+    ``lr_schedule`` (:class:`ganvo_lite.config.TrainConfig`).
+
+    "step": ``lr_decay ** (step // every)`` with ``every = lr_decay_every``, or
+    ``max(1, round(lr_decay_every_fraction * max_steps))`` when that fraction is set (constant when neither
+    is); "cosine": ``r + (1 - r) * (1 + cos(pi * min(step, max_steps) / max_steps)) / 2`` with
+    ``r = lr_final_ratio``. A function of the step alone, so a resumed run continues the same curve.
+
+    >>> from ganvo_lite.config import TrainConfig
+    >>> t = TrainConfig(max_steps=1000, lr_decay_every_fraction=0.4)
+    >>> [lr_factor(t, s) for s in (0, 399, 400, 800, 999)]
+    [1.0, 1.0, 0.5, 0.25, 0.25]
+    """
+    if train_cfg.lr_schedule == "cosine":
+        total = max(1, train_cfg.max_steps)
+        r = train_cfg.lr_final_ratio
+        return r + (1.0 - r) * 0.5 * (1.0 + math.cos(math.pi * min(step, total) / total))
+    if train_cfg.lr_decay_every_fraction > 0:
+        every = max(1, round(train_cfg.lr_decay_every_fraction * train_cfg.max_steps))
+    else:
+        every = train_cfg.lr_decay_every
+    return train_cfg.lr_decay ** (step // every) if every > 0 else 1.0
+
+
 def learning_rates(cfg: Config, step: int) -> tuple[float, float]:
-    """(E/G/pose lr, D lr) at ``step``: the configured values times ``lr_decay ** (step // lr_decay_every)``."""
-    t = cfg.train
-    factor = t.lr_decay ** (step // t.lr_decay_every) if t.lr_decay_every > 0 else 1.0
-    return t.lr * factor, t.lr_disc * factor
+    """(E/G/pose lr, D lr) at ``step``: the configured values times :func:`lr_factor`."""
+    factor = lr_factor(cfg.train, step)
+    return cfg.train.lr * factor, cfg.train.lr_disc * factor
 
 
 def _set_lr(opt: torch.optim.Optimizer | None, lr: float) -> None:
