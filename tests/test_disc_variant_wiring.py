@@ -24,9 +24,11 @@ from ganvo_lite.models import ModelConfig, build_models
 from ganvo_lite.models.discriminator import Discriminator
 from ganvo_lite.training import load_checkpoint, load_models, save_checkpoint
 
-#: a tiny run of the command line: D trains and L_d is in the generator's loss from step 2
+#: a tiny run of the command line: D trains and L_d is in the generator's loss from step 2. A constant lr:
+#: the test stops a run with a smaller --max-steps and resumes it with the full one, and the preset's schedule
+#: is relative to max_steps (a run resumed with another length continues on the new length's curve)
 TINY = ["data.height=32", "data.width=96", "train.batch_size=2", "train.val_every=0", "train.log_every=1",
-        "train.threads=1", "loss.gan=true", "loss.gan_start_step=2"]
+        "train.threads=1", "loss.gan=true", "loss.gan_start_step=2", "train.lr_decay_every_fraction=0"]
 VARIANTS = {"conditional": ["loss.disc_condition=source"], "spectral_norm": ["loss.disc_spectral_norm=true"]}
 STEPS = 6
 
