@@ -421,7 +421,7 @@ def test_config_round_trip(preset):
 def test_config_errors():
     with pytest.raises(ValueError, match="preset"):
         ModelConfig.preset("large")
-    with pytest.raises(ValueError, match="unknown keys"):
+    with pytest.raises(ValueError, match="unknown field"):
         ModelConfig.from_dict({"enc_channels": [8] * 7, "width": 3})
     with pytest.raises(ValueError, match="num_scales"):
         ModelConfig(num_scales=9)

@@ -27,27 +27,16 @@ and rotation (``pose_scale``, ``pose_rot_scale``; why: :mod:`ganvo_lite.models.p
 """
 from __future__ import annotations
 
-import importlib
-
-from .config import PRESETS, ModelConfig
+from ..config import PRESETS, Config, LossConfig, ModelConfig
+from .depth import DepthNet, Encoder, Generator, disparity_to_depth, tanh_to_disparity
+from .discriminator import Discriminator, build_discriminator
+from .pose import PoseRegressor
 
 __all__ = ["PRESETS", "ModelConfig", "DepthNet", "Encoder", "Generator", "Discriminator", "PoseRegressor",
-           "build_models", "count_parameters", "tanh_to_disparity", "disparity_to_depth"]
-
-#: public name -> submodule that defines it. The networks are imported on first use (PEP 562) because
-#: ``ganvo_lite.config`` imports :class:`ModelConfig` from this package, and the command line builds its
-#: ``--help`` from the config: importing torch there would make ``train --help`` take seconds.
-_LAZY = {"DepthNet": "depth", "Encoder": "depth", "Generator": "depth", "disparity_to_depth": "depth",
-         "tanh_to_disparity": "depth", "Discriminator": "discriminator", "PoseRegressor": "pose"}
+           "build_models", "build_discriminator", "count_parameters", "tanh_to_disparity", "disparity_to_depth"]
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def build_models(cfg, loss=None) -> dict:
+def build_models(cfg: Config | ModelConfig | str, loss: LossConfig | None = None) -> dict:
     """``dict(depth=DepthNet, disc=Discriminator, pose=PoseRegressor)`` (``torch.nn.Module`` each).
 
     Args:
@@ -62,11 +51,6 @@ def build_models(cfg, loss=None) -> dict:
     :func:`ganvo_lite.models.discriminator.build_discriminator`. The networks are built in the order
     depth, D, pose, so for the paper's D the initial weights are those of every earlier version.
     """
-    from ..config import Config  # noqa: PLC0415  (lazy: ganvo_lite.config imports this package)
-    from .depth import DepthNet  # noqa: PLC0415  (lazy: see _LAZY)
-    from .discriminator import build_discriminator  # noqa: PLC0415
-    from .pose import PoseRegressor  # noqa: PLC0415
-
     if isinstance(cfg, Config):
         cfg, loss = cfg.model, cfg.loss if loss is None else loss
     elif isinstance(cfg, str):

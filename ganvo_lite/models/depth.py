@@ -24,8 +24,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..config import ModelConfig
 from .checks import check_bchw
-from .config import ModelConfig
 
 
 def conv_bn_act(c_in: int, c_out: int, kernel: int, stride: int, act: nn.Module) -> nn.Sequential:

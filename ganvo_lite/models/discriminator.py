@@ -27,8 +27,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..config import ModelConfig
 from .checks import check_bchw
-from .config import ModelConfig
 
 __all__ = ["Discriminator", "build_discriminator"]
 

@@ -48,7 +48,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from .config import ModelConfig
+from ..config import ModelConfig
 
 
 class PoseRegressor(nn.Module):
