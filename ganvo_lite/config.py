@@ -32,7 +32,7 @@ from typing import Any, ClassVar, Literal
 from .errors import ConfigError
 
 __all__ = ["ModelConfig", "LossConfig", "TrainConfig", "DataConfig", "Config", "PRESETS", "ConfigError",
-           "Range", "parse_value"]
+           "Range", "check_device", "POSITIVE", "NON_NEGATIVE", "COUNT", "SHARE", "MOMENTUM", "parse_value"]
 
 #: the named starting configurations (``Config.preset``, ``ModelConfig.preset``)
 PRESETS = ("mini", "kitti")
@@ -56,6 +56,12 @@ class Range:
             return False
         return self.hi is None or (x < self.hi if self.hi_open else x <= self.hi)
 
+    def check(self, key: str, value: float) -> None:
+        """Raise :class:`ConfigError` ``"KEY: <value> is out of range; use a value <range>"`` unless it holds
+        (the commands check their own numeric options with it, e.g. ``COUNT.check("--batch-size", n)``)."""
+        if not self.holds(value):
+            raise ConfigError(f"{key}: {value!r} is out of range; use a value {self.text()}")
+
     def text(self) -> str:
         """``"> 0"``, ``">= 1"``, ``"in [0, 1)"``."""
         if self.hi is None:
@@ -63,6 +69,16 @@ class Range:
         if self.lo is None:
             return f"{'<' if self.hi_open else '<='} {self.hi:g}"
         return f"in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}"
+
+
+#: the device names a run accepts: "auto" and what torch.device reads
+DEVICE_PATTERN = r"auto|cpu|mps|(cuda|xpu)(:\d+)?"
+
+
+def check_device(key: str, name: str) -> None:
+    """Raise :class:`ConfigError` naming ``key`` unless ``name`` is auto, cpu, mps, cuda or cuda:N (xpu too)."""
+    if not isinstance(name, str) or not re.fullmatch(DEVICE_PATTERN, name):
+        raise ConfigError(f"{key}: {name!r} is not a device; use auto, cpu, cuda, cuda:N or mps")
 
 
 POSITIVE = Range(0, lo_open=True)             # learning rates, scales, depths
@@ -116,7 +132,9 @@ def _value_problem(value: Any, tp, rule: Range | None) -> str | None:
     if typing.get_origin(tp) is Literal and not _has_type(value, tp):
         return f"{value!r} is not a choice; use one of {', '.join(repr(a) for a in typing.get_args(tp))}"
     if not _has_type(value, tp):
-        return f"{value!r} ({type(value).__name__}) is not a {_type_name(tp)}; use a {_type_name(tp)}"
+        name = _type_name(tp)
+        article = "an" if name[0] in "aeiou" else "a"
+        return f"{value!r} ({type(value).__name__}) is not {article} {name}; use {article} {name}"
     if rule is None or value is None or isinstance(value, (str, bool)):
         return None
     if isinstance(value, (tuple, list)):
@@ -451,12 +469,8 @@ class TrainConfig(_Section):
         "threads": NON_NEGATIVE, "collapse_spread": NON_NEGATIVE, "collapse_warmup": NON_NEGATIVE,
         "collapse_patience": COUNT,
     }
-    #: what torch.device accepts from this config (besides "auto")
-    DEVICE_PATTERN: ClassVar[str] = r"cpu|mps|(cuda|xpu)(:\d+)?"
-
     def check_together(self) -> None:
-        if self.device != "auto" and not re.fullmatch(self.DEVICE_PATTERN, self.device):
-            raise ConfigError(f"train.device: {self.device!r} is not a device; use auto, cpu, cuda, cuda:N or mps")
+        check_device("train.device", self.device)
 
 
 @dataclass

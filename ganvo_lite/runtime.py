@@ -22,6 +22,8 @@ import ctypes.util
 import os
 import sys
 
+from .errors import ConfigError
+
 #: glibc ``mallopt`` parameters (malloc.h)
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -44,7 +46,7 @@ def configure_torch(threads: int = 0, flush_denormal: bool = True) -> None:
     import torch  # here, not at module level: the CLI imports this module before parsing --help
 
     if threads < 0:
-        raise ValueError(f"threads must be >= 0, got {threads}")
+        raise ConfigError(f"threads: {threads} is out of range; use a value >= 0 (0 = torch's default)")
     if threads > 0:
         torch.set_num_threads(threads)
     if flush_denormal:

@@ -23,6 +23,7 @@ import platform
 from pathlib import Path
 
 from ..benchmarks import SECTIONS
+from ..config import COUNT, NON_NEGATIVE, ConfigError, check_device
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -56,7 +57,21 @@ def machine_info() -> dict:
             "machine": platform.machine(), "processor": platform.processor()}
 
 
+def check_options(args: argparse.Namespace) -> list[str]:
+    """The chosen sections; a one-line ``ConfigError`` for an option out of range or an unknown section."""
+    COUNT.check("--repeats", args.repeats)
+    NON_NEGATIVE.check("--threads", args.threads)
+    check_device("--device", args.device)
+    names = [s.strip() for s in args.sections.split(",") if s.strip()]
+    unknown = sorted(set(names) - set(SECTIONS))
+    if unknown or not names:
+        raise ConfigError(f"--sections: unknown section(s) {unknown or args.sections!r}; choose from "
+                          f"{','.join(SECTIONS)}")
+    return names
+
+
 def run(args: argparse.Namespace) -> int:
+    names = check_options(args)
     # imported on use, not at the top: building --help must not load torch / the library
     import torch
 
@@ -73,10 +88,6 @@ def run(args: argparse.Namespace) -> int:
         device = torch.device(args.device)
     configure_torch(args.threads, flush_denormal=True)
     ctx = BenchContext(device=device, repeats=args.repeats, threads=args.threads, quick=args.quick)
-    names = [s.strip() for s in args.sections.split(",") if s.strip()]
-    unknown = sorted(set(names) - set(SECTIONS))
-    if unknown:
-        raise SystemExit(f"bench: unknown section(s) {unknown}; choose from {list(SECTIONS)}")
     rows: list[dict] = []
     for name in names:
         module = importlib.import_module(f"ganvo_lite.benchmarks.{name}")
@@ -98,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
         "rows": rows,
     }
     gan = {r["gan_cost"]: r for r in rows if "gan_cost" in r}
-    if gan:  # issue 12.5, side by side in this process: the kitti step with and without the GAN (ms per step)
+    if gan:  # side by side in this process: the kitti step with and without the GAN (ms per step)
         report["gan_cost"] = {"on_ms": gan["on"]["median_ms"], "off_ms": gan["off"]["median_ms"],
                               "ratio": gan["ratio"]["value"], "name_on": gan["on"]["name"]}
     text = json.dumps(report, indent=2)

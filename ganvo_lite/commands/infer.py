@@ -26,6 +26,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..config import COUNT, NON_NEGATIVE, check_device
+
 MIN_SEQUENCE = 3  #: frames needed for a trajectory (one pose-net window)
 
 
@@ -40,7 +42,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-trajectory", action="store_true", help="depth only, even for a sequence")
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """One-line ``ConfigError`` for an option out of range (before anything is loaded)."""
+    COUNT.check("--batch-size", args.batch_size)
+    NON_NEGATIVE.check("--fps", args.fps)
+    check_device("--device", args.device)
+
+
 def run(args: argparse.Namespace) -> int:
+    check_options(args)
     # heavy imports here, not at the top: `--help` must not wait for torch
     import numpy as np
     import torch

@@ -10,6 +10,8 @@ import argparse
 import time
 from pathlib import Path
 
+from ..config import COUNT, NON_NEGATIVE
+
 _EFFECTS = ("exposure", "vignetting", "noise", "moving_cars", "specular")
 
 
@@ -39,6 +41,10 @@ def _effect_list(text: str) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.seed is not None:
+        NON_NEGATIVE.check("--seed", args.seed)
+    if args.workers is not None:
+        COUNT.check("--workers", args.workers)
     # imported on use, not at the top: building --help must not load torch / the library
     from ..data import synthetic
 

@@ -25,8 +25,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..config import PRESETS, Config
-from ..errors import CheckpointError
+from ..config import PRESETS, Config, check_device
+from ..errors import CheckpointError, ConfigError
 
 CHECKPOINT_NAME = "checkpoint.pt"  # = ganvo_lite.training.CHECKPOINT_NAME (not imported: that loads torch)
 
@@ -79,28 +79,46 @@ def apply_overrides(cfg: Config, assignments: list[str]) -> Config:
     return cfg.apply_overrides(assignments)
 
 
+#: train's own options -> the TrainConfig field each sets (checked by that field's rule, named by the option)
+TRAIN_OPTIONS = {"max_steps": "max_steps", "max_minutes": "max_minutes", "batch_size": "batch_size", "lr": "lr",
+                 "seed": "seed", "device": "device", "amp": "amp", "threads": "threads", "workers": "num_workers",
+                 "ckpt_every": "ckpt_every", "val_every": "val_every", "log_every": "log_every"}
+
+
+def read_config_file(path: Path) -> Config:
+    """The :class:`Config` in a ``config.json`` of an earlier run; any problem is one ``ConfigError`` naming
+    the file and the key."""
+    if not path.is_file():
+        raise FileNotFoundError(2, "no such config file (--config)", str(path))
+    try:
+        d = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: not a JSON file ({exc}); pass a config.json written by train") from None
+    try:
+        return Config.from_dict(d)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
 def config_from_args(args: argparse.Namespace) -> Config:
-    if args.config is not None:
-        if not args.config.is_file():
-            raise FileNotFoundError(2, "no such config file (--config)", str(args.config))
-        cfg = Config.from_dict(json.loads(args.config.read_text()))
-    else:
-        cfg = Config.preset(args.preset)
+    """The run's :class:`Config`: the preset (or ``--config``), then the own options, then ``--set``; every
+    value checked (``ConfigError`` naming the option or key)."""
+    cfg = read_config_file(args.config) if args.config is not None else Config.preset(args.preset)
     t = cfg.train
     if args.data is not None:
         cfg.data.root = str(args.data)
-    for name, attr in (("max_steps", "max_steps"), ("max_minutes", "max_minutes"), ("batch_size", "batch_size"),
-                       ("lr", "lr"), ("seed", "seed"), ("device", "device"), ("amp", "amp"),
-                       ("threads", "threads"), ("workers", "num_workers"), ("ckpt_every", "ckpt_every"),
-                       ("val_every", "val_every"), ("log_every", "log_every")):
-        value = getattr(args, name, None)
+    for option, attr in TRAIN_OPTIONS.items():
+        value = getattr(args, option, None)
         if value is not None:
+            t.check_field(attr, value, key="--" + option.replace("_", "-"))
             setattr(t, attr, value)
+    if args.device is not None:
+        check_device("--device", args.device)
     if args.pin_memory:
         t.pin_memory = True
     if args.no_gan:
         cfg.loss.gan = False
-    return apply_overrides(cfg, args.set)
+    return apply_overrides(cfg, args.set).validate()
 
 
 def resume_command(argv: list[str] | None) -> str:
@@ -112,12 +130,12 @@ def resume_command(argv: list[str] | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    cfg = config_from_args(args)  # first: a bad value is reported at once, before torch loads
     # imported on use, not at the top: building --help must not load torch / the library
     from ..errors import TrainingInterrupted
     from ..runtime import configure_torch
     from ..training import Trainer
 
-    cfg = config_from_args(args)
     ckpt = args.out / CHECKPOINT_NAME
     if ckpt.is_file() and not args.resume:
         raise CheckpointError(ckpt, "exists; pass --resume to continue that run, or choose another --out")
