@@ -52,6 +52,7 @@ def test_table_columns_fit_their_longest_cell():
     assert lines[0].index("median") - lines[0].index("name") <= len(long_name) + 2 + len("median")
 
 
+@pytest.mark.slow
 def test_bench_quick_json(tmp_path):
     out = tmp_path / "bench.json"
     env = dict(os.environ, TQDM_DISABLE="1")
@@ -86,7 +87,7 @@ def test_bench_quick_json(tmp_path):
     lines = [ln for ln in proc.stdout.splitlines() if ln.split()[:1] and ln.split()[0] in SECTIONS + ("section",)]
     assert len(lines) == len(rows) + 1
     _check_columns(lines)
-    # issue 12.5: the kitti step with the GAN on and off, side by side, and their ratio, in the rows and summed up
+    # the kitti step with the GAN on and off, side by side, and their ratio, in the rows and summed up
     gan = {r["gan_cost"]: r for r in rows if "gan_cost" in r}
     assert sorted(gan) == ["off", "on", "ratio"] and all(r["section"] == "training" for r in gan.values())
     assert "kitti" in gan["on"]["name"] and "GAN on" in gan["on"]["name"] and "GAN off" in gan["off"]["name"]

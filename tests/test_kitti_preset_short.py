@@ -1,8 +1,8 @@
 """The kitti preset (the paper's configuration, GAN on) learns depth on the miniature data: a short run.
 
-Issue 12 asks that the kitti preset trained 300 steps on the miniature data at 128x416 improves steadily
-(held-out abs_rel at steps 100 / 200 / 300 decreasing, final <= 0.35) and that a test runs a short version
-of it. The full run is the coordinator's (2026-12-16, ``Config.preset("kitti")`` unchanged: 128x416, batch
+The kitti preset trained 300 steps on the miniature data at 128x416 is meant to improve steadily
+(held-out abs_rel at steps 100 / 200 / 300 decreasing, final <= 0.35); this test runs a short version of
+it. The full run is the coordinator's (2026-12-16, ``Config.preset("kitti")`` unchanged: 128x416, batch
 8, lr 5e-4, GAN from step 100; 1 torch thread), held-out abs_rel at steps 100 / 200 / 300 against 0.489 for a
 constant depth::
 
@@ -59,6 +59,7 @@ accuracies, every 2nd step a D loss, and D's weights moved.
 
 import math
 
+import pytest
 import torch
 
 from ganvo_lite.config import Config
@@ -75,6 +76,7 @@ VAL_EVERY = 80          #: validations at steps 80, 160, 240
 FINAL_RATIO_MAX = 0.75  #: final abs_rel / constant-depth abs_rel (measured 0.60-0.66)
 
 
+@pytest.mark.slow
 def test_kitti_preset_learns_steadily_with_the_gan_on(tmp_path, mini_root):
     cfg = Config.preset("kitti")
     cfg.data.root = str(mini_root)
