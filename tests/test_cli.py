@@ -1,4 +1,4 @@
-"""The command line as a new user meets it (issue 13): `--set` parses values to the field's type, the
+"""The command line as a new user meets it: `--set` parses values to the field's type, the
 project's own errors are one line and a non-zero exit (traceback only with --debug / GANVO_DEBUG=1),
 `--help` does not import torch, created files respect the umask, and the demo's table does not present
 a run that stopped before it could learn as a result."""
@@ -244,7 +244,7 @@ def test_lr_help_shows_the_presets_values(capsys):
     text = " ".join(capsys.readouterr().out.split())
     lr = {name: Config.preset(name).train.lr for name in ("mini", "kitti")}
     assert f"mini {lr['mini']:g}, kitti {lr['kitti']:g}" in text, text
-    assert lr["mini"] == 1e-3 and lr["kitti"] == 5e-4   # issue 13 found them mis-stated; kitti's from issue 12
+    assert lr["mini"] == 1e-3 and lr["kitti"] == 5e-4   # the help once mis-stated them
 
 
 # ---------------------------------------------------------------- file modes

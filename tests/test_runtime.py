@@ -1,6 +1,6 @@
 """``ganvo_lite.runtime.tune_cpu_allocator``: the glibc malloc thresholds the command line fixes.
 
-Only ``bench`` applies it (issue 14: no process-wide setting where it was not measured to matter).
+Only ``bench`` applies it (no process-wide setting where it was not measured to matter).
 The behaviour it exists for is checked directly, by counting minor page faults (not by timing): the
 benchmark's loop of ``inverse_warp_fused`` calls (the warp training uses; batch 4, 128x416) re-faults
 its multi-MB temporaries on every call under glibc's default thresholds in most processes (measured:

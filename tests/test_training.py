@@ -176,7 +176,7 @@ def test_resume_after_sigkill_is_exact(tmp_path, mini_root):
 
 # ---------------------------------------------------------------- Ctrl-C (CLI)
 def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, mini_root, capsys):
-    """Issue 13: SIGINT after the first log row (the periodic checkpoint interval is far away) stops after
+    """SIGINT after the first log row (the periodic checkpoint interval is far away) stops after
     a whole step, saves it, prints the exact --resume command and exits 130; that command finishes the run."""
     import shlex
 
@@ -260,7 +260,7 @@ def test_interrupt_in_process_stops_after_the_step_and_saves(tmp_path, mini_root
 
 
 def test_trainer_sets_no_global_torch_state(tmp_path):
-    """Issue 14: constructing a Trainer leaves torch's threads and flush-denormal mode alone;
+    """Constructing a Trainer leaves torch's threads and flush-denormal mode alone;
     runtime.configure_torch sets them (checked in a fresh process: both are process-wide)."""
     script = f"""
 import torch
@@ -377,7 +377,7 @@ def test_export_checkpoint_is_small_loadable_and_not_resumable(tmp_path):
 
 
 def test_init_from_copies_weights_only_and_checks_architecture(tmp_path, mini_root):
-    """Issue 7: `train --init-from` (Cityscapes pretraining -> KITTI fine-tuning) starts from another
+    """`train --init-from` (Cityscapes pretraining -> KITTI fine-tuning) starts from another
     run's network weights with fresh optimisers at step 0, reads inference-only exports, and refuses a
     checkpoint of another architecture, naming the file."""
     from ganvo_lite.__main__ import main
@@ -420,7 +420,7 @@ def test_init_from_copies_weights_only_and_checks_architecture(tmp_path, mini_ro
 
 
 def test_kitti_preset_trains_a_few_steps_and_evaluate_reads_it(tmp_path, mini_root):
-    """Issue 7: the paper's preset (128x416, batch 8, GAN on) runs on the CPU, gives finite losses, and its
+    """The paper's preset (128x416, batch 8, GAN on) runs on the CPU, gives finite losses, and its
     checkpoint is read by `evaluate`."""
     import json
     import math
