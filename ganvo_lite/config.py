@@ -648,8 +648,10 @@ class Config:
                 getattr(trial, name).check_together()
             except ConfigError as exc:
                 raise ConfigError(f"--set {exc}") from None
-        for name in _SECTIONS:
-            setattr(self, name, getattr(trial, name))
+        for name in dict.fromkeys(touched):   # into the sections themselves: references to them stay valid
+            section, checked = getattr(self, name), getattr(trial, name)
+            for f in dataclasses.fields(section):
+                setattr(section, f.name, getattr(checked, f.name))
         return self
 
 

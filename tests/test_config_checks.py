@@ -49,6 +49,8 @@ BAD = [
     ("enums", "train.device", "gpu", "cuda:N"),
 ]
 IDS = [f"{family}:{key}" for family, key, _, _ in BAD]
+#: the first case of each family (the config-file test runs a whole command per case)
+ONE_PER_FAMILY = [next(b for b in BAD if b[0] == family) for family in dict.fromkeys(b[0] for b in BAD)]
 
 
 def _json_value(text):
@@ -88,7 +90,7 @@ def test_from_dict_refuses_them(family, key, raw, words):
     assert str(err.value).startswith(f"{key}: ") and words in str(err.value), str(err.value)
 
 
-@pytest.mark.parametrize("family, key, raw, words", BAD[::3], ids=IDS[::3])
+@pytest.mark.parametrize("family, key, raw, words", ONE_PER_FAMILY, ids=[b[0] for b in ONE_PER_FAMILY])
 def test_config_file_with_a_bad_value_is_one_line(capsys, tmp_path, family, key, raw, words):
     d = Config.preset("mini").to_dict()
     section, name = key.split(".")
