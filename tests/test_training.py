@@ -146,6 +146,7 @@ def _train_cmd(root, out, steps, resume=False):
     return cmd + (["--resume"] if resume else [])
 
 
+@pytest.mark.slow   # three training processes
 def test_resume_after_sigkill_is_exact(tmp_path, mini_root):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     steps = 12
@@ -175,6 +176,7 @@ def test_resume_after_sigkill_is_exact(tmp_path, mini_root):
 
 
 # ---------------------------------------------------------------- Ctrl-C (CLI)
+@pytest.mark.slow   # a training process stopped by a real SIGINT, then resumed
 def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, mini_root, capsys):
     """SIGINT after the first log row (the periodic checkpoint interval is far away) stops after
     a whole step, saves it, prints the exact --resume command and exits 130; that command finishes the run."""
