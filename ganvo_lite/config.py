@@ -434,7 +434,8 @@ class TrainConfig(_Section):
     # How the lrs change over the run (a pure function of the step, so resume stays exact):
     # "step" = multiply both lrs by lr_decay every lr_decay_every steps, or, when lr_decay_every_fraction > 0,
     # every that fraction of max_steps (so a longer run gets a proportionally longer schedule);
-    # "cosine" = half a cosine from lr at step 0 to lr * lr_final_ratio at max_steps
+    # "cosine" = half a cosine from lr at step 0 to lr * lr_final_ratio at max_steps. Both relative forms
+    # read max_steps: a run resumed with another --max-steps continues on the new length's curve
     lr_schedule: Literal["step", "cosine"] = "step"
     lr_decay_every: int = 0          # "step": multiply both lrs by lr_decay every this many steps (0 = constant lr)
     lr_decay_every_fraction: float = 0.0  # "step": decay every this share of max_steps instead (0 = use lr_decay_every)
