@@ -1,0 +1,318 @@
+"""Measured results: ``data/results/*.json`` -> the Markdown tables of the README, the docs and the checkpoint card.
+
+Every measured number lives once, in a JSON file under ``data/results/`` that also says how it was made
+(command, seed, steps, date, machine). The Markdown files hold *generated* copies between markers::
+
+    <!-- results:NAME -->
+    ...table written by table(NAME)...
+    <!-- /results:NAME -->
+
+``python -m ganvo_lite.results`` rewrites every such region in :data:`GENERATED_FILES`; ``--check`` only
+reports stale regions (exit 1), which the tests run. After a new committed model:
+
+    python -m ganvo_lite evaluate --checkpoint data/checkpoints/ganvo_mini.pt --task all --out runs/eval_committed
+    python -m ganvo_lite.results --import-evaluation runs/eval_committed
+
+The second command rewrites ``data/results/committed_model.json`` from evaluate's JSON files (and the
+checkpoint's own step, seed and training time), then regenerates every region.
+
+Notebooks read the same files: :func:`load` returns a file's dict, :func:`table` one named table.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import re
+import sys
+from pathlib import Path
+
+from .paths import REPO_ROOT
+
+__all__ = ["RESULTS_DIR", "GENERATED_FILES", "TABLES", "load", "table", "render_regions", "regenerate",
+           "committed_model_from_evaluation"]
+
+#: where the measured JSON files live
+RESULTS_DIR = REPO_ROOT / "data" / "results"
+#: Markdown files with generated regions (relative to the repository root)
+GENERATED_FILES = ("README.md", "data/checkpoints/README.md", "docs/results.md")
+
+_REGION = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
+SEQUENCES = ("09", "10")
+
+
+def load(name: str, root: Path | None = None) -> dict:
+    """The measured results ``data/results/<name>.json`` as a dict.
+
+    Example:
+        >>> load("committed_model")["depth"]["ours"]["abs_rel"] < load("committed_model")["depth"]["constant_depth"]["abs_rel"]
+        True
+    """
+    path = (RESULTS_DIR if root is None else Path(root)) / f"{name}.json"
+    return json.loads(path.read_text())
+
+
+# ---------------------------------------------------------------------------------------------- formatting
+def _f(x, digits: int = 3) -> str:
+    """A number with ``digits`` decimals; empty for a missing or undefined (NaN) value."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return ""
+    return f"{x:.{digits}f}"
+
+
+def _pair(a, b, digits: int = 3, unit: str = "") -> str:
+    """``a / b`` (the two routes 09 / 10)."""
+    if a is None or b is None:
+        return ""
+    return f"{_f(a, digits)}{unit} / {_f(b, digits)}{unit}"
+
+
+def _md(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------- the tables
+def _paper():
+    # published rows (real KITTI), kept once in evaluation.tables
+    from .evaluation.tables import PAPER_ATE_ROWS, PAPER_DEPTH_ROWS
+
+    return PAPER_DEPTH_ROWS, PAPER_ATE_ROWS
+
+
+DEPTH_COLUMNS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1")
+
+
+def _depth_table(res: dict, with_paper: bool) -> str:
+    d = res["depth"]
+    rows = [["ganvo_lite, committed model (miniature data)", *(_f(d["ours"][k]) for k in DEPTH_COLUMNS)],
+            ["constant depth, median-scaled (miniature data)", *(_f(d["constant_depth"][k]) for k in DEPTH_COLUMNS)]]
+    if with_paper:
+        depth_rows, _ = _paper()
+        for name in ("GANVO (paper, KITTI)", "SfM-Learner (paper, KITTI)"):
+            rows.append([name.replace("(paper, KITTI)", "— paper, real KITTI"),
+                         *(f"{v:.3f}" for v in depth_rows[name][:len(DEPTH_COLUMNS)])])
+    return _md(["depth (Eigen protocol, cap 80 m)", *DEPTH_COLUMNS], rows)
+
+
+def _pose_table(res: dict, with_paper: bool) -> str:
+    p = res["pose"]
+    a, b = (p[s] for s in SEQUENCES)
+    header = ["pose, routes 09 / 10", "5-frame ATE", "yaw corr", "worst heading drift", "t_err", "r_err (deg/100 m)"]
+    rows = [["ganvo_lite, committed model (miniature data)", _pair(a["ate"], b["ate"], 4),
+             _pair(a["yaw_corr"], b["yaw_corr"], 2), _pair(a["heading_drift_pct"], b["heading_drift_pct"], 1, " %"),
+             _pair(a["t_err"], b["t_err"], 1, " %"), _pair(a["r_err"], b["r_err"], 1)]]
+    sa, sb = a["baselines"]["straight"], b["baselines"]["straight"]
+    rows.append(["straight constant speed (miniature data)", _pair(sa["ate"], sb["ate"], 4), "", "",
+                 _pair(sa["t_err"], sb["t_err"], 1, " %"), _pair(sa["r_err"], sb["r_err"], 1)])
+    za, zb = a["baselines"]["zero_motion"], b["baselines"]["zero_motion"]
+    rows.append(["zero motion (miniature data)", _pair(za["ate"], zb["ate"], 3), "", "", "", ""])
+    if with_paper:
+        _, ate_rows = _paper()
+        for name in ("GANVO (paper, KITTI)", "ORB-SLAM (paper, KITTI)"):
+            r = ate_rows[name]
+            rows.append([name.replace("(paper, KITTI)", "— paper, real KITTI"),
+                         " / ".join(f"{r[s][0]:.3f}" for s in SEQUENCES), "", "", "", ""])
+    return _md(header, rows)
+
+
+def _checkpoint_table(res: dict) -> str:
+    """The checkpoint card: every depth metric, and the pose measures per route."""
+    d = res["depth"]
+    cols = (*DEPTH_COLUMNS, "a2", "a3")
+    depth = _md(["depth, 197 frames", *cols],
+                [["this checkpoint", *(_f(d["ours"][k]) for k in cols)],
+                 ["constant depth (median-scaled)", *(_f(d["constant_depth"][k]) for k in cols)]])
+    measures = [("5-frame ATE (3-frame windows chained)", "ate", 4), ("5-frame ATE, net on 5-frame snippets", "ate_direct", 3),
+                ("yaw correlation per frame", "yaw_corr", 3), ("yaw spread ratio pred / GT", "yaw_ratio", 2),
+                ("net heading GT (deg)", "heading_gt_deg", 1), ("net heading predicted (deg)", "heading_pred_deg", 1),
+                ("worst heading drift (% of the turning)", "heading_drift_pct", 1),
+                ("t_err (%)", "t_err", 1), ("r_err (deg/100 m)", "r_err", 1),
+                ("RPE 1-frame (m)", "rpe_trans", 3), ("RPE 1-frame (deg)", "rpe_rot", 3)]
+    p = res["pose"]
+    rows = [[label, *(_f(p[s].get(key), n) for s in SEQUENCES)] for label, key, n in measures]
+    rows.append(["5-frame ATE, straight constant speed", *(_f(p[s]["baselines"]["straight"]["ate"], 4) for s in SEQUENCES)])
+    rows.append(["t_err (%), straight constant speed", *(_f(p[s]["baselines"]["straight"]["t_err"], 1) for s in SEQUENCES)])
+    pose = _md(["pose", *(f"route {s} ({p[s]['frames']} frames, {p[s]['path_m']:.0f} m)" for s in SEQUENCES)], rows)
+    return depth + "\n\n" + pose
+
+
+def _mean_sd(values: list[float], digits: int) -> str:
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    if not vals:
+        return ""
+    m = sum(vals) / len(vals)
+    if len(vals) == 1:
+        return _f(m, digits)
+    sd = math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1))
+    return f"{_f(m, digits)} ± {_f(sd, digits)}"
+
+
+def _seeds(seeds: list[int]) -> str:
+    s = sorted(seeds)
+    return f"{s[0]}-{s[-1]}" if len(s) > 2 and s == list(range(s[0], s[-1] + 1)) else ",".join(map(str, s))
+
+
+def _ablation_table(res: dict) -> str:
+    """One row per (dataset, variant) of ``ablation.json``: mean ± sd over its seeds."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for run in res["runs"]:
+        groups.setdefault((run["data"], run["variant"]), []).append(run)
+    labels = res.get("labels", {})
+    rows = []
+    for (data, variant), runs in groups.items():
+        drift = [max(r["heading_drift_pct_09"], r["heading_drift_pct_10"]) for r in runs]
+        stopped = [r["steps"] for r in runs if r["steps"] < 1000]
+        label = labels.get(variant, variant) + (f" (collapse guard stopped {len(stopped)})" if stopped else "")
+        rows.append([data, f"`{variant}`: {label}", _seeds([r["seed"] for r in runs]),
+                     _mean_sd([r["abs_rel"] for r in runs], 3), _mean_sd([r["a1"] for r in runs], 3),
+                     _mean_sd([r["yaw_corr"] for r in runs], 2), _mean_sd([r["ate"] for r in runs], 4),
+                     _mean_sd(drift, 0)])
+    return _md(["data", "variant", "seeds", "abs_rel", "a1", "yaw corr", "5-frame ATE", "worst heading drift (%)"], rows)
+
+
+def _refinement_table(res: dict) -> str:
+    """Net vs refined poses of every checkpoint of ``pose_refinement.json``, routes 09 / 10."""
+    rows = []
+    for name, ck in res["checkpoints"].items():
+        for kind in ("net", "refined"):
+            a, b = ck["09"][kind], ck["10"][kind]
+            rows.append([name, kind, _pair(a["ate"], b["ate"], 4), _pair(a["yaw_corr"], b["yaw_corr"], 3),
+                         _pair(a["heading_drift_pct"], b["heading_drift_pct"], 1),
+                         _pair(a["t_err"], b["t_err"], 1), _pair(a["r_err"], b["r_err"], 1)])
+    return _md(["model", "poses", "5-frame ATE 09 / 10", "yaw corr", "worst drift %", "t_err %", "r_err deg/100 m"], rows)
+
+
+#: table name -> (results file, function of its dict -> Markdown)
+TABLES = {
+    "depth": ("committed_model", lambda r: _depth_table(r, with_paper=True)),
+    "pose": ("committed_model", lambda r: _pose_table(r, with_paper=True)),
+    "checkpoint": ("committed_model", _checkpoint_table),
+    "ablation": ("ablation", _ablation_table),
+    "refinement": ("pose_refinement", _refinement_table),
+}
+
+
+def table(name: str, root: Path | None = None) -> str:
+    """The Markdown table ``name`` (a key of :data:`TABLES`) made from its results file.
+
+    Example:
+        >>> print(table("depth").splitlines()[2][:60])
+        | ganvo_lite, committed model (miniature data) | 0.213 | 1.
+    """
+    if name not in TABLES:
+        raise KeyError(f"no results table {name!r}; known: {', '.join(TABLES)}")
+    source, make = TABLES[name]
+    return make(load(source, root))
+
+
+def render_regions(text: str, tables) -> str:
+    """``text`` with the body of every ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` region
+    replaced by ``tables(NAME)`` (a callable or a dict). An opening marker without its closing one is an error."""
+    get = tables.__getitem__ if isinstance(tables, dict) else tables
+    opened = re.findall(r"<!-- results:([\w-]+) -->", text)
+    closed = re.findall(r"<!-- /results:([\w-]+) -->", text)
+    if sorted(opened) != sorted(closed):
+        raise ValueError(f"unbalanced results markers: opened {opened}, closed {closed}")
+    return _REGION.sub(lambda m: m.group(1) + get(m.group("name")).rstrip("\n") + "\n" + m.group(4), text)
+
+
+def regenerate(repo: Path = REPO_ROOT, check: bool = False) -> list[Path]:
+    """Rewrite the generated regions of :data:`GENERATED_FILES` under ``repo`` -> the files that changed
+    (with ``check``: that would change; nothing is written)."""
+    cache: dict[str, str] = {}
+
+    def get(name: str) -> str:
+        if name not in cache:
+            cache[name] = table(name, Path(repo) / "data" / "results")
+        return cache[name]
+
+    changed = []
+    for rel in GENERATED_FILES:
+        path = Path(repo) / rel
+        if not path.is_file():
+            continue
+        old = path.read_text()
+        new = render_regions(old, get)
+        if new != old:
+            changed.append(path)
+            if not check:
+                path.write_text(new)
+    return changed
+
+
+# ------------------------------------------------------------------------------ from evaluate's output folder
+def committed_model_from_evaluation(out_dir: str | os.PathLike, repo: Path = REPO_ROOT) -> dict:
+    """``committed_model.json``'s dict from ``evaluate --task all --out OUT_DIR``'s ``depth_results.json``
+    and ``pose_results.json`` (per-snippet lists dropped), with the checkpoint's step, seed and training time."""
+    from .training.checkpoint import load_checkpoint
+
+    out_dir = Path(out_dir)
+    depth = json.loads((out_dir / "depth_results.json").read_text())
+    pose = json.loads((out_dir / "pose_results.json").read_text())
+    ckpt_path = pose["checkpoint"]
+    state = load_checkpoint(Path(repo) / ckpt_path if not Path(ckpt_path).is_absolute() else ckpt_path)
+    train = state["config"]["train"]
+    routes = {}
+    for s in SEQUENCES:
+        q = pose["sequences"][s]
+        base = q["baselines"]
+        routes[s] = {
+            "frames": q["num_frames"], "path_m": q["path_length_m"],
+            "ate": q["ate"]["mean"], "ate_std": q["ate"]["std"], "ate_direct": q["ate_direct"]["mean"],
+            **{k: q["yaw"][k] for k in ("yaw_corr", "yaw_ratio", "heading_gt_deg", "heading_pred_deg", "turn_gt_deg",
+                                        "heading_drift_pct")},
+            "t_err": q["odometry"]["t_err"], "r_err": q["odometry"]["r_err"],
+            "rpe_trans": q["rpe"]["trans_rmse"], "rpe_rot": q["rpe"]["rot_rmse"],
+            "ate_components": {k: v for k, v in q["ate_components"].items() if k != "ate"},
+            "baselines": {"straight": {"ate": base["constant_speed"]["ate"]["mean"],
+                                       "t_err": base["constant_speed"]["odometry"]["t_err"],
+                                       "r_err": base["constant_speed"]["odometry"]["r_err"]},
+                          "zero_motion": {"ate": base["zero_motion"]["ate"]["mean"]}},
+        }
+    import torch
+
+    return {
+        "about": ("Held-out metrics of the committed model data/checkpoints/ganvo_mini.pt on the miniature dataset "
+                  "(routes 09 and 10, never used in training): depth on the Eigen-style test frames (Garg crop, "
+                  "cap 80 m, per-image median scaling), pose with the SfMLearner 5-frame ATE (3-frame windows "
+                  "chained), per-frame yaw, the KITTI devkit's t_err / r_err after one least-squares scale. "
+                  "Written by ganvo_lite.results --import-evaluation from evaluate's JSON files."),
+        "made": {"command": f"python -m ganvo_lite evaluate --checkpoint {ckpt_path} --task all --out {out_dir}",
+                 "date": datetime.date.today().isoformat(),
+                 "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, torch {torch.__version__}"},
+        "model": {"checkpoint": ckpt_path, "preset": state["config"].get("preset_name", "mini"),
+                  "steps": state["step"], "seed": train["seed"], "threads": train["threads"],
+                  "train_wall_s": round(state["wall_time"], 1)},
+        "depth": {"frames": depth["num_images"], "protocol": depth["protocol"], "ours": depth["metrics"],
+                  "constant_depth": depth["baselines"]["constant_median_depth"]},
+        "pose": routes,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ganvo_lite.results",
+                                 description="regenerate the result tables of the README, docs and checkpoint card")
+    ap.add_argument("--check", action="store_true", help="only report stale tables (exit 1 if any)")
+    ap.add_argument("--import-evaluation", metavar="OUT_DIR", type=Path,
+                    help="first rewrite data/results/committed_model.json from `evaluate --task all --out OUT_DIR`")
+    args = ap.parse_args(argv)
+    if args.import_evaluation is not None:
+        res = committed_model_from_evaluation(args.import_evaluation)
+        (RESULTS_DIR / "committed_model.json").write_text(json.dumps(res, indent=1) + "\n")
+        print(f"wrote {RESULTS_DIR / 'committed_model.json'}")
+    changed = regenerate(check=args.check)
+    for path in changed:
+        print(f"{'stale' if args.check else 'rewrote'}: {path.relative_to(REPO_ROOT)}")
+    if args.check and changed:
+        print("run `python -m ganvo_lite.results` to regenerate them", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
