@@ -4,9 +4,12 @@
 2. trains the ``mini`` preset for a fixed number of steps (default :data:`DEMO_STEPS`, the budget of the
    committed model and of the learning test) on the CPU, with a progress bar whose total is those steps;
    ``--minutes`` adds an optional wall-time limit;
-3. evaluates on the held-out sequences and prints a table: ours vs a constant (median-scaled) depth
-   and the zero-motion / straight constant-speed priors, with every metric that
-   :func:`ganvo_lite.training.validation.validate` returns;
+3. evaluates on the held-out sequences and prints a short summary (:func:`summary`: depth abs_rel and a1
+   against a constant median-scaled depth; per route the 5-frame ATE against the straight constant-speed
+   prior, the yaw correlation, the worst heading drift and the devkit's t_err / r_err; the training time;
+   where the files are). ``--verbose`` adds the full table (:func:`results_table`) of every measure that
+   :func:`ganvo_lite.training.validation.validate` returns, without those that are undefined or
+   meaningless here (:func:`printable`); ``metrics.json`` keeps them all;
 4. writes ``depth.png`` (image / predicted / ground-truth depth), ``trajectory.png`` (sequence 09 top
    view, scale-aligned), ``metrics.json`` and the run (``checkpoint.pt``, ``log.csv``) into ``--out``.
 
@@ -17,9 +20,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from ..config import Config
+from ..errors import ConfigError
 from .train import resume_command
 
 #: default training steps: the committed model (data/checkpoints/ganvo_mini.pt) and the learning test
@@ -30,6 +35,10 @@ DEMO_STEPS = 1000
 #: 0.49): 0.511 after an 88-step run (worse than constant); seed 0, 1 thread, miniature data mini-4:
 #: 0.293 at 500 steps, 0.217 at 1000
 MIN_STEPS_TO_LEARN = 500
+
+#: a heading error in % of the route's net turn means nothing when that turn is this small (a loop that ends
+#: where it started: route 10 turns -1 deg net, so 7.6 deg of error read as 750 %)
+MIN_NET_TURN_DEG = 10.0
 
 COLUMNS = {"ours": "ganvo_lite (ours)", "constant_depth": "constant depth (median)", "zero_motion": "zero motion",
            "constant_speed": "straight constant speed"}
@@ -52,6 +61,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="skip training: evaluate this checkpoint (e.g. data/checkpoints/ganvo_mini.pt)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--verbose", action="store_true",
+                   help="also print the table of every measure (all of them are in metrics.json)")
 
 
 def _fmt(value) -> str:
@@ -60,6 +71,70 @@ def _fmt(value) -> str:
     if isinstance(value, int):
         return str(value)
     return f"{value:.4f}" if 0 < abs(value) < 0.1 else f"{value:.3f}"
+
+
+def printable(ours: dict) -> tuple[dict, dict]:
+    """Split measures into ``(shown, not_shown)``; ``not_shown`` maps a key to why it is not printed:
+    undefined (NaN, e.g. the direct 5-frame ATE of a net that reads only 3 frames) or a percentage of a
+    near-zero denominator (the heading error in % of a net turn below :data:`MIN_NET_TURN_DEG`)."""
+    shown, not_shown = {}, {}
+    small_turn = [k[len("heading_gt_deg_"):] for k, v in ours.items()
+                  if k.startswith("heading_gt_deg_") and isinstance(v, float) and abs(v) < MIN_NET_TURN_DEG]
+    for k, v in ours.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            not_shown[k] = "undefined"
+        elif k in [f"heading_err_pct_{s}" for s in small_turn] or (k == "heading_err_pct_max" and small_turn):
+            not_shown[k] = (f"a percentage of a net turn below {MIN_NET_TURN_DEG:g} deg "
+                            f"(route {', '.join(small_turn)}); see heading_err_deg and heading_drift_pct")
+        else:
+            shown[k] = v
+    return shown, not_shown
+
+
+def _routes(ours: dict) -> list[str]:
+    return [k[len("ate_"):] for k in ours if k.startswith("ate_") and not k.startswith("ate_direct")]
+
+
+def summary(ours: dict, base: dict, trained: str, files: list[Path], not_a_result: str | None = None,
+            depth_frames: int | None = None) -> str:
+    """The demo's closing lines (at most about 10): depth and pose against the baselines, per route
+    ``a / b``; measures that :func:`printable` leaves out are not used."""
+    shown, _ = printable(ours)
+    routes = _routes(ours)
+    lines = [f"held-out miniature data, routes {' / '.join(routes) or '-'} ({trained})"]
+    cd, cs = base.get("constant_depth", {}), base.get("constant_speed", {})
+
+    def per_route(key: str, fmt: str, col: dict | None = None, unit: str = "") -> str | None:
+        col = shown if col is None else col
+        vals = [col.get(f"{key}_{r}") for r in routes]
+        return None if not vals or None in vals else " / ".join(format(v, fmt) + unit for v in vals)
+
+    if not_a_result:
+        lines.append(f"ganvo_lite: NOT A RESULT: {not_a_result}")
+    else:
+        if "abs_rel" in shown:
+            frames = f"{depth_frames} frames, " if depth_frames else ""
+            lines.append(f"depth  abs_rel {shown['abs_rel']:.3f} (constant depth {cd.get('abs_rel', math.nan):.3f}), "
+                         f"a1 {shown['a1']:.3f} ({cd.get('a1', math.nan):.3f}); {frames}Garg crop, cap 80 m, "
+                         "median-scaled")
+        ate, prior = per_route("ate", ".4f"), per_route("ate", ".4f", cs)
+        if ate:
+            ratio = " / ".join(f"{shown[f'ate_{r}'] / cs[f'ate_{r}']:.2f}x" for r in routes if f"ate_{r}" in cs)
+            lines.append(f"pose   5-frame ATE {ate} (straight constant speed {prior}: {ratio})")
+        turns = [part for part in (
+            f"yaw correlation {per_route('yaw_corr', '.2f')}" if per_route("yaw_corr", ".2f") else None,
+            f"worst heading drift {per_route('heading_drift_pct', '.0f', unit=' %')} of the turning"
+            if per_route("heading_drift_pct", ".0f") else None) if part]
+        if turns:
+            lines.append("       " + ", ".join(turns))
+        t_err, r_err = per_route("t_err", ".1f", unit=" %"), per_route("r_err", ".1f")
+        if t_err and r_err:
+            lines.append(f"       t_err {t_err}, r_err {r_err} deg/100 m (KITTI devkit, 100..800 m, one scale)")
+    pictures = [str(p) for p in files if p.suffix == ".png"]
+    data = [str(p) for p in files if p.suffix != ".png"]
+    lines.append("pictures: " + ", ".join(pictures))
+    lines.append(f"every measure: {', '.join(data)} (--verbose prints the table)")
+    return "\n".join(lines)
 
 
 def results_table(ours: dict, base: dict, not_a_result: str | None = None) -> str:
@@ -135,17 +210,31 @@ def demo_config(args: argparse.Namespace) -> Config:
     return cfg
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """Out-of-range options stop with a one-line :class:`ConfigError` before anything runs."""
+    if args.steps < 1:
+        raise ConfigError(f"demo --steps: must be >= 1, got {args.steps}")
+    if args.minutes is not None and not args.minutes > 0:
+        raise ConfigError(f"demo --minutes: must be > 0 (leave it out for no time limit), got {args.minutes:g}")
+    if args.threads is not None and args.threads < 1:
+        raise ConfigError(f"demo --threads: must be >= 1, got {args.threads}")
+    if args.seed < 0:
+        raise ConfigError(f"demo --seed: must be >= 0, got {args.seed}")
+    if args.checkpoint is not None and args.resume:
+        raise ConfigError("demo: --resume continues a training run; --checkpoint evaluates without training")
+
+
 def run(args: argparse.Namespace) -> int:
     # imported on use, not at the top: building --help must not load torch / the library
     from ..errors import CheckpointError, TrainingInterrupted
     from ..fileio import atomic_write
     from ..runtime import configure_torch
     from ..training import CHECKPOINT_NAME, Trainer, load_models
+    from ..training.checkpoint import load_checkpoint
     from ..training.data import build_val_sets
     from ..training.validation import baselines, validate
 
-    if args.steps < 1:
-        raise SystemExit(f"demo: --steps must be >= 1, got {args.steps}")
+    check_options(args)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     if args.data is None:
@@ -157,7 +246,9 @@ def run(args: argparse.Namespace) -> int:
         configure_torch(cfg.train.threads if args.threads is None else args.threads)
         val_sets, device = build_val_sets(cfg), "cpu"
         ours = validate(models, val_sets, cfg, device)
-        trained, steps = f"checkpoint {args.checkpoint}", None
+        state = load_checkpoint(args.checkpoint)
+        trained, steps = (f"no training: checkpoint {args.checkpoint}, trained {state['step']} steps in "
+                          f"{state['wall_time']:.0f} s"), None
     else:
         cfg = demo_config(args)
         ckpt = out / CHECKPOINT_NAME
@@ -181,9 +272,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"\ninterrupted at step {stop.step}; saved {stop.checkpoint}\n"
                   f"resume with: {resume_command(getattr(args, 'argv', None))}", flush=True)
             return 130
-        print(f"trained {trainer.step} steps in {trainer.wall_time:.0f} s")
         steps = trainer.step
-        trained = f"{steps} of {args.steps} steps"
+        trained = f"trained {steps} of {args.steps} steps in {trainer.wall_time:.0f} s"
         if steps < MIN_STEPS_TO_LEARN:
             if steps < args.steps:
                 not_a_result = (f"the --minutes {args.minutes:g} limit stopped training after {steps} of "
@@ -194,13 +284,16 @@ def run(args: argparse.Namespace) -> int:
                                 f"are needed to learn on this data (default {DEMO_STEPS}).")
         models, val_sets, device = trainer.models, trainer.val_sets, trainer.device
     base = baselines(val_sets, cfg.data.ate_length)
-    print()
-    print(f"held-out miniature sequences ({trained}; depth: Garg crop, cap 80 m, median-scaled; "
-          "ATE: 5-frame snippets)")
-    print(results_table(ours, base, not_a_result))
     figures = write_figures(models, val_sets, cfg, out, device)
+    shown, not_shown = printable(ours)
     with atomic_write(out / "metrics.json", "w") as f:
         json.dump({"ours": ours, "baselines": base, "steps": steps, "result": not_a_result is None,
-                   "not_a_result": not_a_result}, f, indent=2)
-    print("\nwrote " + ", ".join(str(p) for p in [*figures, out / "metrics.json"]))
+                   "not_a_result": not_a_result, "not_printed": not_shown}, f, indent=2)
+    print()
+    if args.verbose:
+        print("every measure (depth: Garg crop, cap 80 m, median-scaled; ATE: 5-frame snippets)")
+        print(results_table(shown, base, not_a_result))
+        print()
+    depth_frames = len(val_sets["depth"]["images"]) if val_sets.get("depth") else None
+    print(summary(ours, base, trained, [*figures, out / "metrics.json"], not_a_result, depth_frames))
     return 0
