@@ -38,7 +38,7 @@ __all__ = ["RESULTS_DIR", "GENERATED_FILES", "TABLES", "load", "table", "render_
 #: where the measured JSON files live
 RESULTS_DIR = REPO_ROOT / "data" / "results"
 #: Markdown files with generated regions (relative to the repository root)
-GENERATED_FILES = ("README.md", "data/checkpoints/README.md", "docs/results.md")
+GENERATED_FILES = ("README.md", "data/checkpoints/README.md", "docs/results.md", "docs/benchmarks.md")
 
 _REGION = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
 SEQUENCES = ("09", "10")
@@ -187,6 +187,47 @@ def _refinement_table(res: dict) -> str:
     return _md(["model", "poses", "5-frame ATE 09 / 10", "yaw corr", "worst drift %", "t_err %", "r_err deg/100 m"], rows)
 
 
+def _minsec(seconds) -> str:
+    return "" if seconds is None else f"{int(seconds) // 60} min {int(seconds) % 60:02d} s"
+
+
+def _suite_table(res: dict) -> str:
+    """The test command's runs (``benchmarks.json`` "suite"), newest first, and the slowest tests of the newest."""
+    runs = res.get("suite", [])
+    rows = [[r["date"], r["machine"], f"`{r['command']}`", _minsec(r.get("total_s")),
+             f"{_minsec(r.get('tests_s'))} ({r.get('passed', '?')} passed, {r.get('skipped', 0)} skipped)",
+             f"{_minsec(r.get('notebooks_s'))}" + (f" ({r['notebook_cells']} cells)" if r.get("notebook_cells") else "")]
+            for r in runs]
+    out = _md(["date", "machine", "command", "total", "pytest tests", "notebooks"], rows)
+    slowest = runs[0].get("slowest", []) if runs else []
+    if slowest:
+        out += "\n\nSlowest tests of the newest run:\n\n" + _md(
+            ["test", "seconds"], [[f"`{t['test']}`", f"{t['s']:.1f}"] for t in slowest])
+    return out
+
+
+def _bench_table(res: dict) -> str:
+    """The newest ``bench --json`` report of ``benchmarks.json``: when, where, under what load, every row."""
+    reports = res.get("bench", [])
+    if not reports:
+        return "*No `bench` report recorded yet: run `python -m ganvo_lite bench --json b.json` on a quiet machine, then `python docs/record_timings.py bench b.json`.*"
+    r = reports[0]
+    m = r.get("machine", {})
+    load = r.get("load_average") or {}
+    head = (f"{r['timestamp']}, {r['device']}{' ' + r['device_name'] if r.get('device_name') else ''}, "
+            f"{m.get('cpu_count', '?')} CPUs, {r['threads']} torch threads, torch {r['torch']}, {r['repeats']} repeats, "
+            f"load average at start {load.get('start')}" + (" (quick workloads: not for reporting)" if r.get("quick") else ""))
+    rows = [[row["section"], row["name"], f"{row['median_ms']:.2f}", f"{row['min_ms']:.2f}", f"{row['max_ms']:.2f}"]
+            for row in r["rows"]]
+    return head + "\n\n" + _md(["section", "what", "median ms", "min ms", "max ms"], rows)
+
+
+def _bench_earlier_table(res: dict) -> str:
+    e = res["earlier"]
+    return (f"{e['date']}, {e['machine']}:\n\n"
+            + _md(["what", "measured", "target"], [[r["what"], r["measured"], r["target"]] for r in e["rows"]]))
+
+
 #: table name -> (results file, function of its dict -> Markdown)
 TABLES = {
     "depth": ("committed_model", lambda r: _depth_table(r, with_paper=True)),
@@ -194,6 +235,9 @@ TABLES = {
     "checkpoint": ("committed_model", _checkpoint_table),
     "ablation": ("ablation", _ablation_table),
     "refinement": ("pose_refinement", _refinement_table),
+    "suite": ("benchmarks", _suite_table),
+    "bench": ("benchmarks", _bench_table),
+    "bench_earlier": ("benchmarks", _bench_earlier_table),
 }
 
 

@@ -1,0 +1,78 @@
+"""Record run times into data/results/benchmarks.json and regenerate docs/benchmarks.md (never edit by hand).
+
+    python -m ganvo_lite bench --json b.json && python docs/record_timings.py bench b.json
+    (pytest tests --durations=15 && ATEN_CPU_CAPABILITY=default pytest notebooks) 2>&1 | tee suite.log
+    python docs/record_timings.py suite suite.log --machine "2-core course machine, quiet" [--total-s 530]
+
+``bench`` stores the report as it is (it carries its timestamp, machine and load average). ``suite`` reads
+pytest's summary lines (``N passed, M skipped in S s``: the first one is ``pytest tests``, the second the
+notebooks) and its ``slowest durations`` block; ``--total-s`` is the whole command's wall time when it was
+measured from outside (e.g. ``time .ci/run``).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ganvo_lite import results  # noqa: E402
+
+FILE = results.RESULTS_DIR / "benchmarks.json"
+SUMMARY = re.compile(r"=+ (?P<body>[^=]*?) in (?P<s>[\d.]+)s")
+DURATION = re.compile(r"^(?P<s>[\d.]+)s (?:call|setup|teardown)\s+(?P<test>\S+)")
+
+
+def parse_pytest_log(text: str, slowest: int = 10) -> dict:
+    """pytest output -> ``tests_s``, ``passed``, ``skipped`` (first summary line), ``notebooks_s`` and
+    ``notebook_cells`` (second, if any), ``slowest``: the longest ``--durations`` entries."""
+    summaries = []
+    for m in SUMMARY.finditer(text):
+        counts = {k: int(v) for v, k in re.findall(r"(\d+) (passed|skipped|failed|errors?|xfailed)", m["body"])}
+        if counts:
+            summaries.append((float(m["s"]), counts))
+    if not summaries:
+        raise SystemExit("record_timings: no pytest summary line ('N passed in S s') in the log")
+    out = {"tests_s": round(summaries[0][0], 1), "passed": summaries[0][1].get("passed", 0),
+           "skipped": summaries[0][1].get("skipped", 0)}
+    if len(summaries) > 1:
+        out["notebooks_s"] = round(summaries[1][0], 1)
+        out["notebook_cells"] = summaries[1][1].get("passed", 0)
+    durations = [(float(m["s"]), m["test"]) for m in map(DURATION.match, text.splitlines()) if m]
+    out["slowest"] = [{"test": t, "s": s} for s, t in sorted(durations, reverse=True)[:slowest]]
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    b = sub.add_parser("bench", help="add a `python -m ganvo_lite bench --json` report")
+    b.add_argument("report", type=Path)
+    s = sub.add_parser("suite", help="add a test-suite run from pytest's output")
+    s.add_argument("log", type=Path)
+    s.add_argument("--machine", required=True, help="where it ran, and how busy the machine was")
+    s.add_argument("--command", default="pytest tests && ATEN_CPU_CAPABILITY=default pytest notebooks")
+    s.add_argument("--total-s", type=float, default=None, help="the whole command's wall time, if measured")
+    s.add_argument("--date", default=datetime.date.today().isoformat())
+    args = ap.parse_args(argv)
+
+    data = json.loads(FILE.read_text())
+    if args.what == "bench":
+        data["bench"].insert(0, json.loads(args.report.read_text()))
+    else:
+        run = {"date": args.date, "machine": args.machine, "command": args.command, "total_s": args.total_s}
+        run.update(parse_pytest_log(args.log.read_text()))
+        data["suite"].insert(0, run)
+    FILE.write_text(json.dumps(data, indent=1) + "\n")
+    for path in results.regenerate():
+        print("rewrote", path.relative_to(ROOT))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
