@@ -26,7 +26,8 @@ def test_readme_is_short_and_keeps_the_two_commands_exact():
 
 
 def test_readme_links_to_files_that_exist():
-    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", README)
+    prose = re.sub(r"```.*?```", "", README, flags=re.S)          # links, not code
+    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", prose)
     local = [t for t in targets if not re.match(r"[a-z]+://", t)]
     assert "docs/results.md" in local and "docs/install.md" in local
     # docs/install.md is written elsewhere; every other link must resolve in this tree
