@@ -82,8 +82,26 @@ def escape_absolute_values(app, what, name, obj, options, lines):
         lines[i] = "``".join(parts)
 
 
+_RAW: dict[str, list[str]] = {}
+
+
+def keep_data_docs(app, what, name, obj, options, lines):
+    """Before napoleon: remember a module constant's doc comment (``#: ...``)."""
+    if what in ("data", "attribute"):
+        _RAW[name] = list(lines)
+
+
+def restore_data_docs(app, what, name, obj, options, lines):
+    """After napoleon: put the doc comment back. Napoleon reads a first line ``A: B`` as "type A", but these
+    comments are sentences ("... count as 'behind the camera': their projection is invalid")."""
+    if what in ("data", "attribute") and name in _RAW:
+        lines[:] = _RAW.pop(name)
+
+
 def setup(app):
-    app.connect("autodoc-process-docstring", escape_absolute_values)
+    app.connect("autodoc-process-docstring", keep_data_docs, priority=400)        # napoleon runs at 500
+    app.connect("autodoc-process-docstring", restore_data_docs, priority=600)
+    app.connect("autodoc-process-docstring", escape_absolute_values, priority=700)
 
 
 # ---------------------------------------------------------------- notebooks and Markdown

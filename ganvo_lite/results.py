@@ -48,7 +48,8 @@ def load(name: str, root: Path | None = None) -> dict:
     """The measured results ``data/results/<name>.json`` as a dict.
 
     Example:
-        >>> load("committed_model")["depth"]["ours"]["abs_rel"] < load("committed_model")["depth"]["constant_depth"]["abs_rel"]
+        >>> depth = load("committed_model")["depth"]
+        >>> depth["ours"]["abs_rel"] < depth["constant_depth"]["abs_rel"]
         True
     """
     path = (RESULTS_DIR if root is None else Path(root)) / f"{name}.json"
@@ -245,8 +246,8 @@ def table(name: str, root: Path | None = None) -> str:
     """The Markdown table ``name`` (a key of :data:`TABLES`) made from its results file.
 
     Example:
-        >>> print(table("depth").splitlines()[2][:60])
-        | ganvo_lite, committed model (miniature data) | 0.213 | 1.
+        >>> print(table("depth").splitlines()[0])
+        | depth (Eigen protocol, cap 80 m) | abs_rel | sq_rel | rmse | rmse_log | a1 |
     """
     if name not in TABLES:
         raise KeyError(f"no results table {name!r}; known: {', '.join(TABLES)}")

@@ -115,6 +115,13 @@ def test_record_timings_reads_pytest_output():
                                {"test": "tests/test_kitti_preset_short.py::test_short", "s": 75.2}]}
 
 
+def test_results_module_examples_hold():
+    import doctest
+
+    outcome = doctest.testmod(results, optionflags=doctest.ELLIPSIS)
+    assert outcome.attempted >= 3 and outcome.failed == 0
+
+
 def test_docs_tools_are_pinned():
     lines = [ln.split("#")[0].strip() for ln in (REPO_ROOT / "docs" / "requirements.txt").read_text().splitlines()]
     reqs = [ln for ln in lines if ln]
