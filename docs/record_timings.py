@@ -3,6 +3,7 @@
     python -m ganvo_lite bench --json b.json && python docs/record_timings.py bench b.json
     (pytest tests --durations=15 && ATEN_CPU_CAPABILITY=default pytest notebooks) 2>&1 | tee suite.log
     python docs/record_timings.py suite suite.log --machine "2-core course machine, quiet" [--total-s 530]
+    python docs/record_timings.py docs --wall-s 60 --cpu-s 47 --machine "2-core course machine, quiet"
 
 ``bench`` stores the report as it is (it carries its timestamp, machine and load average). ``suite`` reads
 pytest's summary lines (``N passed, M skipped in S s``: the first one is ``pytest tests``, the second the
@@ -59,11 +60,21 @@ def main(argv=None) -> int:
     s.add_argument("--command", default="pytest tests && ATEN_CPU_CAPABILITY=default pytest notebooks")
     s.add_argument("--total-s", type=float, default=None, help="the whole command's wall time, if measured")
     s.add_argument("--date", default=datetime.date.today().isoformat())
+    d = sub.add_parser("docs", help="add a clean docs build's wall and CPU time")
+    d.add_argument("--wall-s", type=float, required=True)
+    d.add_argument("--cpu-s", type=float, required=True)
+    d.add_argument("--machine", required=True)
+    d.add_argument("--date", default=datetime.date.today().isoformat())
     args = ap.parse_args(argv)
 
     data = json.loads(FILE.read_text())
     if args.what == "bench":
         data["bench"].insert(0, json.loads(args.report.read_text()))
+    elif args.what == "docs":
+        import sphinx
+
+        data.setdefault("docs_build", []).insert(0, {"date": args.date, "machine": args.machine, "wall_s": args.wall_s,
+                                                     "cpu_s": args.cpu_s, "sphinx": sphinx.__version__})
     else:
         run = {"date": args.date, "machine": args.machine, "command": args.command, "total_s": args.total_s}
         run.update(parse_pytest_log(args.log.read_text()))

@@ -223,6 +223,12 @@ def _bench_table(res: dict) -> str:
     return head + "\n\n" + _md(["section", "what", "median ms", "min ms", "max ms"], rows)
 
 
+def _docs_build_table(res: dict) -> str:
+    rows = [[r["date"], r["machine"], f"{r['wall_s']:.0f} s", f"{r['cpu_s']:.0f} s", r.get("pages", "")]
+            for r in res.get("docs_build", [])]
+    return _md(["date", "machine", "wall", "CPU (user)", "what"], rows)
+
+
 def _bench_earlier_table(res: dict) -> str:
     e = res["earlier"]
     return (f"{e['date']}, {e['machine']}:\n\n"
@@ -239,6 +245,7 @@ TABLES = {
     "suite": ("benchmarks", _suite_table),
     "bench": ("benchmarks", _bench_table),
     "bench_earlier": ("benchmarks", _bench_earlier_table),
+    "docs_build": ("benchmarks", _docs_build_table),
 }
 
 
