@@ -164,8 +164,11 @@ def _ablation_table(res: dict) -> str:
     for run in res["runs"]:
         groups.setdefault((run["data"], run["variant"]), []).append(run)
     labels = res.get("labels", {})
+    datasets = list(dict.fromkeys(d for d, _ in groups))  # in order of first appearance
+    order = {v: i for i, v in enumerate(labels)}           # the labels' order reads as a story ("the same, ...")
     rows = []
-    for (data, variant), runs in groups.items():
+    for data, variant in sorted(groups, key=lambda k: (datasets.index(k[0]), order.get(k[1], len(order)))):
+        runs = groups[(data, variant)]
         drift = [max(r["heading_drift_pct_09"], r["heading_drift_pct_10"]) for r in runs]
         stopped = [r["steps"] for r in runs if r["steps"] < 1000]
         label = labels.get(variant, variant) + (f" (collapse guard stopped {len(stopped)})" if stopped else "")
