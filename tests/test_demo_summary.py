@@ -80,7 +80,9 @@ def test_demo_of_the_committed_model_prints_a_short_summary(tmp_path, mini_root,
     assert f"{report['ours']['heading_err_pct_10']:.1f}" not in printed and "heading_err" not in printed
     assert f"abs_rel {report['ours']['abs_rel']:.3f}" in printed
     assert f"5-frame ATE {report['ours']['ate_10']:.4f}" in printed
-    assert "trained 1000 steps" in tail[0]
+    from ganvo_lite.training import load_checkpoint
+
+    assert f"trained {load_checkpoint(CHECKPOINT)['step']} steps" in tail[0]
     assert (out / "depth.png").is_file() and (out / "trajectory.png").is_file()
 
 
