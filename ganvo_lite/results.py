@@ -238,8 +238,16 @@ def _bench_earlier_table(res: dict) -> str:
             + _md(["what", "measured", "target"], [[r["what"], r["measured"], r["target"]] for r in e["rows"]]))
 
 
+def _model_line(res: dict) -> str:
+    """One sentence: how the committed model was trained (from committed_model.json's "model")."""
+    m = res["model"]
+    return (f"the `{m['preset']}` preset's seed {m['seed']}, {m['steps']} steps on {m['threads']} CPU "
+            f"thread{'s' if m['threads'] != 1 else ''}.")
+
+
 #: table name -> (results file, function of its dict -> Markdown)
 TABLES = {
+    "model": ("committed_model", _model_line),
     "depth": ("committed_model", lambda r: _depth_table(r, with_paper=True)),
     "pose": ("committed_model", lambda r: _pose_table(r, with_paper=True)),
     "checkpoint": ("committed_model", _checkpoint_table),
