@@ -278,7 +278,7 @@ class ModelConfig(_Section):
     # (SfMLearner's pose net input, one reading of the paper's "features from the input frame sequences"),
     # its feature fed to the LSTMs at each of the N-1 steps. "stacked" needs the LSTMs (their state tells the
     # steps apart) and reads only snippets of exactly pose_frames frames. Measured in the mini preset (seeds
-    # 0-3, README "Pose"): ATE 0.0343 +- 0.0032 (pairs: 0.0340), yaw correlation 0.87 (0.92): not better.
+    # 0-3, docs/results.md, "Pose, 5"): ATE 0.0343 +- 0.0032 (pairs: 0.0340), yaw correlation 0.87 (0.92): not better.
     pose_input: Literal["pairs", "stacked"] = "pairs"
     # How the pose CNN's last map becomes the LSTMs' input (an ablation): "mean" = a global average over
     # space (any image size, C features); "grid" = an adaptive average onto a pose_grid (h, w) grid, flattened
@@ -304,7 +304,7 @@ class ModelConfig(_Section):
     # 0.0005 ATE 0.0340 +- 0.0032 against 0.0390 +- 0.0019 with None, yaw correlation 0.92 (0.94); six
     # seeds with it in the preset: 0.0349 +- 0.0028, all below the straight prior. Its cost: on the real
     # KITTI 07 frames the synthetic-trained net's yaw correlation got worse (0.08-0.97, median 0.46 over 5
-    # seeds, against 0.62-0.97 over 4 without; README "Pose").
+    # seeds, against 0.62-0.97 over 4 without; docs/results.md, "Pose on real KITTI frames").
     pose_side_scale: float | None = None
 
     # ---- all networks --------------------------------------------------------------------------------
@@ -549,7 +549,7 @@ class Config:
             cfg.train.threads = 2             # the course machines have 2 cores
             # The adversarial term is ON, in its measured-best form: D sees out-of-view pixels
             # masked (not filled with the target), beta = 0.02 x the running E[L_g]/E[L_d], from step 300.
-            # Measured (1000 steps, 1 thread, seeds 0-2, README "The adversarial term"): held-out abs_rel
+            # Measured (1000 steps, 1 thread, seeds 0-2, docs/results.md, "The adversarial term"): held-out abs_rel
             # equal to GAN off within the seed spread on the clean and on the hard miniature data; no D
             # variant was better. The paper's literal form (filled D, frozen beta = the measured ratio, D
             # from step 0) degrades depth (abs_rel 0.50-1.24 at step 1000, worse than a constant depth map).

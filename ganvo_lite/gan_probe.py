@@ -1,4 +1,4 @@
-"""What does a trained D say about candidate reconstructions? (issue 12.2)
+"""What does a trained D say about candidate reconstructions?
 
 The adversarial term can only help if D prefers good reconstructions of the target to bad ones. This module
 shows D a set of candidates for the same target frames and reports D's mean judgement ``sigmoid(logit)``
@@ -17,7 +17,7 @@ A D that helps ranks ``ground_truth_warp`` and ``trained_warp`` above ``untraine
 (:func:`ganvo_lite.training.step.discriminator_inputs`: filled or masked, conditioned or not).
 
 :func:`train_probe_discriminator` trains a fresh D on real targets against a fixed model's reconstructions
-(the set-up of the probe quoted in issue 12), for a checkpoint whose own D never played the game.
+(the probe's set-up of docs/results.md, "The adversarial term"), for a checkpoint whose own D never played the game.
 """
 from __future__ import annotations
 

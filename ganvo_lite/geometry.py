@@ -1,6 +1,6 @@
 """Pinhole camera, SE(3) transforms, back-projection, projection and the inverse warp (paper eq. 2-3).
 
-Conventions (shared by the whole package, see ``design.md`` section 3):
+Conventions (shared by the whole package, see ``docs/design.md`` section 3):
 
 - Camera frame: x right, y down, z forward (the KITTI camera convention).
 - Pixel coordinates ``(u, v)``: ``u`` is the column, ``v`` the row, and the *centre* of pixel

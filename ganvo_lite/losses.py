@@ -19,7 +19,7 @@ per-pixel error, and a mask of zeros contributes nothing (``0 / max(count, 1)``)
 Optional extras, all off by default (:class:`ganvo_lite.config.LossConfig`): an SSIM term mixed into the
 photometric error, edge-aware smoothness of the mean-normalised disparity, the per-pixel minimum over
 sources, auto-masking of pixels that look better unwarped (static camera / objects moving with it), and a
-step-length consistency term on the pose (:func:`step_length_consistency`; not in the paper, issue 11).
+step-length consistency term on the pose (:func:`step_length_consistency`; not in the paper, a pose ablation).
 """
 from __future__ import annotations
 

@@ -286,12 +286,12 @@ def test_demo_stopped_by_time_limit_is_not_presented_as_a_result(tmp_path, mini_
     monkeypatch.delenv("TQDM_DISABLE", raising=False)
     out = tmp_path / "demo"
     assert main(["demo", "--data", str(mini_root), "--out", str(out), "--steps", "600", "--minutes", "0.0001",
-                 "--threads", "1"]) == 0
+                 "--threads", "1", "--verbose"]) == 0
     captured = capsys.readouterr()
     assert "/600" in captured.err                 # the bar's total is the step budget
     report = json.loads((out / "metrics.json").read_text())
     assert report["result"] is False and 1 <= report["steps"] < demo.MIN_STEPS_TO_LEARN
-    table = captured.out.split("held-out", 1)[1]
+    table = captured.out.split("every measure", 1)[1]
     assert "NOT A RESULT" in table and "--minutes" in table and f"{report['steps']} of 600 steps" in table
     ours_rows = [ln for ln in table.splitlines() if ln.startswith("abs_rel")]
     assert ours_rows and ours_rows[0].split()[1] == "n/a"    # our column has no numbers

@@ -11,7 +11,7 @@ are local (stretched edges, duplicated or missing texture), so local judgements 
 loss averages the patch terms. Logits, not probabilities: the loss uses ``binary_cross_entropy_with_logits``,
 which is stable where ``log(sigmoid(x))`` underflows.
 
-Two variants of the architecture (issue 12; chosen by the GAN settings of :class:`ganvo_lite.config.LossConfig`
+Two variants of the architecture (both measured no better than the paper's D; chosen by the GAN settings of :class:`ganvo_lite.config.LossConfig`
 through :func:`build_discriminator`, which ``build_models(cfg)``, the trainer and ``load_models`` use, so a
 run and its checkpoint always hold the D its config names):
 

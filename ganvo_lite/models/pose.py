@@ -1,7 +1,7 @@
 """Pose regressor of GANVO: a CNN over (target, source) pairs followed by two stacked LSTMs (section IV-B).
 
 For a snippet of N frames the target is the centre frame ``N // 2`` and the sources are the other frames in
-temporal order (design.md section 3). For each source the CNN reads the pair stacked as 6 channels, so one
+temporal order (docs/design.md section 3). For each source the CNN reads the pair stacked as 6 channels, so one
 set of weights serves every N; it ends in a global average over space (the default ``pose_pool``), which
 gives a feature vector of the same length at any image size (the paper: "not limited to any specific image
 size at test time"). The N-1
@@ -10,7 +10,7 @@ linear output layer gives the 6 numbers ``[tx, ty, tz, rx, ry, rz]`` of ``T_tgt_
 radians), in total the paper's 6*(N-1) output channels. The translation outputs are scaled by
 ``pose_scale`` and the rotation outputs by ``pose_rot_scale`` so training starts near identity motion.
 
-Why two scales (deviation from SfMLearner's single 0.01, measured on the miniature data, issue 11): a yaw
+Why two scales (deviation from SfMLearner's single 0.01, measured on the miniature data): a yaw
 ``r`` and a sideways translation ``tx`` both shift the image sideways, by about ``f*r`` and ``f*tx/Z``. The
 depth net starts at a mid-range disparity, Z ~ 0.2 depth units, so with one scale s a unit of the raw
 translation output moves the image ``s/0.2 = 5x`` more than a unit of the raw rotation output: gradient
@@ -26,12 +26,12 @@ and pooled yaw correlation 0.92/0.73/0.92, against 0.23/0.47 and 0.83/0.94 for o
 on the training drives the yaw slope rises from 0.16 to 0.66 and the ``tx``-yaw correlation falls from
 0.85 to 0.69 (seed 0). Larger ratios (0.3, or 0.1/1.0) were worse in one seed each.
 
-``pose_side_scale`` gives the sideways output ``tx`` a scale of its own, a further deviation (issue 11): even
+``pose_side_scale`` gives the sideways output ``tx`` a scale of its own, a further deviation: even
 with rotation 10x cheaper the net still put part of each turn into ``tx`` (its step direction turned 2.4x its
 own yaw on the held-out routes, the truth's 0.4-0.6x). The mini preset uses 0.0005 (1/20 of ``ty``, ``tz``);
 measured in the config's comment.
 
-Two more ablations of issue 11 (config switches, measured in README "Pose"; neither in a preset):
+Two more ablations of the pose net (config switches, measured in docs/results.md, "Pose, 5"; neither in a preset):
 ``pose_input = "stacked"`` lets the CNN read the whole snippet stacked as 3N channels once (SfMLearner's pose
 input; one reading of the paper's "features from the input frame sequences") and feeds that one feature to the
 LSTMs at each of the N-1 steps; ``pose_pool = "grid"`` replaces the global average by an average onto a small
