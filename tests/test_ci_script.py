@@ -15,3 +15,7 @@ def test_ci_runs_the_readme_command_in_a_new_venv():
     activate = next(i for i, line in enumerate(lines) if line.startswith("source ") and "bin/activate" in line)
     assert venv < activate < lines.index(TEST_COMMAND)
     assert "--system-site-packages" not in script
+    # set -e does not stop inside an && list: the command's status must be taken right after it and acted on,
+    # or a failing test would be hidden by the steps after it (the docs build)
+    assert lines[lines.index(TEST_COMMAND) + 1] == "status=$?"
+    assert 'exit "$status"' in script
