@@ -37,7 +37,7 @@ from .fileio import read_png
 
 __all__ = ["IMAGE_SUFFIXES", "find_images", "read_frame", "load_frames", "resize_frames", "ImageFiles", "FrameSource",
            "predict_depth", "predict_pose_vectors", "predict_snippets", "predict_direct_snippets", "predict_trajectory",
-           "reads_snippets"]
+           "reads_snippets", "device_of"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")  #: what :func:`find_images` picks up in a folder
 
@@ -178,7 +178,8 @@ class FrameSource:
         return self.dataset[i]["imgs"][0]
 
 
-def _device_of(net) -> torch.device:
+def device_of(net) -> torch.device:
+    """The device of ``net``'s first parameter (the CPU for a network without parameters)."""
     p = next(net.parameters(), None)
     return p.device if p is not None else torch.device("cpu")
 
@@ -200,7 +201,7 @@ def predict_depth(depth_net, images, size: tuple[int, int] | None = None, batch_
     if out_size not in ("input", "net"):
         raise ValueError(f"out_size must be 'input' or 'net', got {out_size!r}")
     depth_net.eval()
-    device = _device_of(depth_net)
+    device = device_of(depth_net)
     n = len(images)
     out = []
     for i in range(0, n, batch_size):
@@ -243,7 +244,7 @@ def predict_pose_vectors(pose_net, frames, snippet_length: int = 3, size: tuple[
     if M < L:
         raise ValueError(f"a sequence of {M} frames has no {L}-frame window")
     pose_net.eval()
-    device = _device_of(pose_net)
+    device = device_of(pose_net)
     cache: dict[int, torch.Tensor] = {}  # each frame read and resized once; dropped when passed
 
     def frame(i: int) -> torch.Tensor:

@@ -1,14 +1,14 @@
 """Photometric pose refinement at test time: the pose net's output, improved on the loss it was trained with.
 
 Not part of GANVO (the paper evaluates the pose network's output as it is). It is here because it measures
-how far the network is from what its own training signal says (issue 11): for each window the depth net's
+how far the network is from what its own training signal says: for each window the depth net's
 depth of the target is held fixed and the window's relative poses are moved, by a few Adam steps from the
 network's prediction, to lower the L1 view-reconstruction error of eq. 1 (finest scale, valid pixels only).
 
 Measured on the committed miniature model (held-out 09 / 10; 40 steps at the network's size, then 40 at
 2x): at the network's own poses the error is 0.099 / 0.097 against 0.066 / 0.066 at the refined poses, the
 refined yaw correlates 0.99 / 0.99 with the truth (the net: 0.93 / 0.91) and t_err falls from 27 % to 4 %
-(seeds and details: README, ``scripts/pose_refinement.py``, ``data/results/pose_refinement.json``). What the
+(seeds and details: README, ``research/pose_refinement.py``, ``data/results/pose_refinement.json``). What the
 loss pins down only weakly is the sideways direction of a step (a small yaw and a sideways shift move the
 image alike), so the 5-frame ATE improves less (to 0.5-0.65x the straight prior). The refined pose is a
 diagnosis of the pose net's amortisation gap and a post-processing step, not a replacement for learning.
@@ -24,7 +24,7 @@ import torch
 import torch.nn.functional as F
 
 from .geometry import inverse_warp_fused, pose_vec_to_mat, scale_intrinsics
-from .inference import _device_of, resize_frames
+from .inference import device_of, resize_frames
 from .losses import photometric_error
 
 __all__ = ["window_photometric_error", "refine_window_poses", "downsample_views", "refine_pose_vectors"]
@@ -129,7 +129,7 @@ def refine_pose_vectors(depth_net, frames, vecs, K, steps: int = 40, depth_size:
     if steps <= 0:
         return vecs.copy()
     depth_net.eval()
-    device = _device_of(depth_net)
+    device = device_of(depth_net)
     K = torch.as_tensor(K, dtype=torch.float32, device=device)
     c, out = L // 2, []
     for k0 in range(0, S, batch_size):

@@ -12,7 +12,7 @@ the net sits where scaling its output cannot help -- its yaw errors are per snip
 loss would reward a net that measured yaw better (under-fitting, not a biased loss); a minimum of the
 ground-truth curve far from g = 1 would instead mean the loss, with this depth, prefers other turns.
 
-Usage: ``python scripts/yaw_loss_probe.py [CHECKPOINT] [--snippets 120]`` (default: the committed model).
+Usage: ``python research/yaw_loss_probe.py [CHECKPOINT] [--snippets 120]`` (default: the committed model).
 Prints a JSON object.
 """
 from __future__ import annotations

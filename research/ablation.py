@@ -10,8 +10,8 @@ such a run exactly up to ``loss.gan_start_step`` and is another draw of the same
 
 Usage::
 
-    python scripts/ablation.py --variants off default cond --seeds 0 1 2 --data data/mini --out runs/ablation.jsonl
-    python scripts/ablation.py --list
+    python research/ablation.py --variants off default cond --seeds 0 1 2 --data data/mini --out runs/ablation.jsonl
+    python research/ablation.py --list
 
 A run takes ~3 minutes on one quiet core (1000 steps). The hard variant's runs need ``make-mini --variant hard`` and
 were made with ``--set train.collapse_warmup=1000``: depth spreads more slowly there, and the preset's collapse guard
@@ -36,9 +36,9 @@ from ganvo_lite.training.data import build_val_sets
 from ganvo_lite.training.validation import validate
 
 #: variant name -> ``--set`` overrides of the mini preset (README's table rows). Every row but ``hflip_side_5e-4``
-#: was measured before the preset took the sideways output scale (``model.pose_side_scale``, issue 11), so they
+#: was measured before the preset took the sideways output scale (``model.pose_side_scale``), so they
 #: carry ``model.pose_side_scale=none``; the GAN rows were measured before the preset mirrored its training
-#: snippets (issue 11), so they also carry ``data.hflip=false``.
+#: snippets, so they also carry ``data.hflip=false``.
 _ONE_T = ["model.pose_side_scale=none"]
 _NO_FLIP = ["data.hflip=false"] + _ONE_T
 VARIANTS = {
@@ -52,7 +52,7 @@ VARIANTS = {
     "literal": ["loss.disc_input=filled", "loss.beta_rule=frozen", "loss.beta_scale=1.0",
                 "loss.gan_start_step=0"] + _NO_FLIP,
     "pose5": ["data.snippet_length=5"] + _NO_FLIP,    # pose net and loss on 5-frame snippets
-    # the pose round of issue 11: mirrored snippets, and variants of that preset
+    # the pose round: mirrored snippets, and variants of that preset
     "hflip": [] + _ONE_T,                            # mirrored snippets, one translation scale
     "hflip2000": ["train.max_steps=2000"] + _ONE_T,
     "hflip_off": ["loss.gan=false"] + _ONE_T,
@@ -60,7 +60,7 @@ VARIANTS = {
     "hflip_minrep": ["loss.min_reprojection=true"] + _ONE_T,
     "hflip_wide": ["model.pose_channels=16,32,64,128,256,256,256"] + _ONE_T,  # the kitti preset's pose CNN widths
     "hflip_side_2e-3": ["model.pose_side_scale=0.002"],  # the sideways output tx at 1/5 of the other translations
-    "hflip_side_5e-4": [],                           # ... at 1/20: the mini preset since issue 11's last round
+    "hflip_side_5e-4": [],                           # ... at 1/20: the mini preset since the pose round
     "side_stacked": ["model.pose_input=stacked"],    # the pose CNN reads the whole 3-frame snippet stacked
     "side_grid": ["model.pose_pool=grid"],           # the last map pooled onto 1x2 cells, not one average
     "side_nozoom": ["data.max_scale=0"],             # no scale-crop zoom (focal length fixed in training)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One-shot GPU check for ganvo_lite: measures what the README's "Training on a GPU" section needs.
 #
-#   bash scripts/gpu_check.sh            # results in $OUT if set (the device runner's folder), else ./gpu_results
+#   bash research/gpu_check.sh            # results in $OUT if set (the device runner's folder), else ./gpu_results
 #
 # Stages (each under its own timeout; a failing stage is recorded and the next one still runs):
 #   1. environment: nvidia-smi, torch / CUDA versions, GPU name and memory

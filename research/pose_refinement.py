@@ -8,8 +8,8 @@ net's and at the refined poses is printed as well. Writes one JSON object (``--o
 
 Usage::
 
-    python scripts/pose_refinement.py               # the committed model: 2 levels x 40 steps, up to 2x the net's size
-    python scripts/pose_refinement.py runs/a/checkpoint.pt runs/b/checkpoint.pt --scale 1 --out refine.json
+    python research/pose_refinement.py               # the committed model: 2 levels x 40 steps, up to 2x the net's size
+    python research/pose_refinement.py runs/a/checkpoint.pt runs/b/checkpoint.pt --scale 1 --out refine.json
 
 About 2.5 minutes per 800-frame sequence (40 steps at 64x208, then 40 at 128x416) on two cores.
 """

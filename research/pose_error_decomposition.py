@@ -10,7 +10,7 @@ length), re-chained (``evaluation.integrate_relative_poses``) and scored over ev
 length relative to the truth (after one global scale), the mean and spread of the sideways component of the
 predicted direction of travel, and the mean per-frame yaw bias.
 
-Usage: ``python scripts/pose_error_decomposition.py [CHECKPOINT] [--data ROOT]`` (default: the committed model
+Usage: ``python research/pose_error_decomposition.py [CHECKPOINT] [--data ROOT]`` (default: the committed model
 on the miniature dataset).
 """
 from __future__ import annotations
