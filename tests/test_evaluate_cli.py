@@ -57,13 +57,13 @@ def tiny_root(tmp_path_factory):
 def checkpoint(tmp_path_factory):
     from ganvo_lite.config import Config
     from ganvo_lite.models import build_models
-    from ganvo_lite.training import FORMAT, save_checkpoint
+    from ganvo_lite.training import CHECKPOINT_FORMAT, save_checkpoint
 
     torch.manual_seed(0)
     cfg = Config.preset("mini")
     models = build_models(cfg.model)
     path = tmp_path_factory.mktemp("ckpt") / "untrained.pt"
-    save_checkpoint(path, {"format": FORMAT, "config": cfg.to_dict(), "step": 0, "epoch": 0,
+    save_checkpoint(path, {"format": CHECKPOINT_FORMAT, "config": cfg.to_dict(), "step": 0, "epoch": 0,
                            "models": {k: m.state_dict() for k, m in models.items()}})
     return path
 

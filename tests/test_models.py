@@ -277,13 +277,13 @@ def test_pose_translation_and_rotation_scales(temporal):
 def test_pose_variants_reload_through_load_models(tmp_path, changes):
     """Every pose variant's checkpoint rebuilds through ``load_models`` with identical outputs."""
     from ganvo_lite.config import Config
-    from ganvo_lite.training.checkpoint import FORMAT, load_models, save_checkpoint
+    from ganvo_lite.training.checkpoint import CHECKPOINT_FORMAT, load_models, save_checkpoint
 
     cfg = Config.preset("mini")
     cfg.model = cfg.model.replace(**changes)
     nets = build_models(cfg.model)
     path = tmp_path / "variant.pt"
-    save_checkpoint(path, {"format": FORMAT, "config": cfg.to_dict(),
+    save_checkpoint(path, {"format": CHECKPOINT_FORMAT, "config": cfg.to_dict(),
                            "models": {k: m.state_dict() for k, m in nets.items()}})
     loaded, loaded_cfg = load_models(path, "cpu")
     assert loaded_cfg.model == cfg.model

@@ -134,7 +134,7 @@ def test_kitti_raw_outputs_intrinsics_static_and_exclusions(raw_root, tmp_path):
     assert not {a for a, _ in train} & {a for a, _ in val}   # whole drives, no straddling
     assert sorted(b for a, b in train if a == sorted({a for a, _ in train})[0]) == \
         [f"{i:010d}" for i in KEPT[1:-1]]                    # centres need a kept neighbour each side
-    manifest = prep.read_manifest(out)
+    manifest = prep.read_prepared_manifest(out)
     assert manifest["size"] == [128, 416] and manifest["dataset"] == "kitti-raw"
 
 

@@ -23,10 +23,10 @@ from ..errors import DataFormatError
 from .dataset import Snippet, SnippetDataset
 from .odometry import read_poses
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "MANIFEST_NAME", "DONE_NAME", "read_json", "read_cam", "read_list",
-           "read_manifest", "is_prepared", "PreparedSnippetDataset"]
+__all__ = ["PREPARED_FORMAT", "FORMAT_VERSION", "MANIFEST_NAME", "DONE_NAME", "read_json", "read_cam", "read_list",
+           "read_prepared_manifest", "is_prepared", "PreparedSnippetDataset"]
 
-FORMAT = "ganvo_lite.prepared"
+PREPARED_FORMAT = "ganvo_lite.prepared"
 FORMAT_VERSION = 1
 MANIFEST_NAME = "prepared.json"
 DONE_NAME = ".done.json"
@@ -72,15 +72,15 @@ def read_list(path: str | os.PathLike) -> list[tuple[str, str]]:
     return out
 
 
-def read_manifest(root: str | os.PathLike) -> dict:
+def read_prepared_manifest(root: str | os.PathLike) -> dict:
     """``prepared.json`` of a prepared folder (DataFormatError if absent: preparation never finished)."""
     path = Path(root) / MANIFEST_NAME
     if not path.is_file():
         raise DataFormatError(path, "no manifest: not a prepared folder, or its preparation never finished "
                                     "(run `python -m ganvo_lite prepare ...` again to resume)")
     manifest = read_json(path)
-    if manifest.get("format") != FORMAT:
-        raise DataFormatError(path, f"format is {manifest.get('format')!r}, expected {FORMAT!r}")
+    if manifest.get("format") != PREPARED_FORMAT:
+        raise DataFormatError(path, f"format is {manifest.get('format')!r}, expected {PREPARED_FORMAT!r}")
     if manifest.get("version") != FORMAT_VERSION:
         raise DataFormatError(path, f"format version {manifest.get('version')!r}, this code reads {FORMAT_VERSION}")
     return manifest
@@ -112,7 +112,7 @@ class PreparedSnippetDataset(SnippetDataset):
                  size: tuple[int, int] | None = None, augment: bool = False, *, load_poses: bool | None = None,
                  **kwargs):
         root = Path(root)
-        manifest = read_manifest(root)
+        manifest = read_prepared_manifest(root)
         prepared_size = tuple(manifest["size"])
         if str(split) in ("train", "val"):
             list_path = root / f"{split}.txt"

@@ -13,7 +13,7 @@ Where each idea lives::
     prepare/kitti_raw.py       prepare_kitti_raw, the Eigen test ground truth, the test-drive lists
     prepare/kitti_odometry.py  prepare_kitti_odometry
     prepare/cityscapes.py      prepare_cityscapes
-    data/prepared.py           reading the result: read_manifest, read_list, read_cam, PreparedSnippetDataset
+    data/prepared.py           reading the result: read_prepared_manifest, read_list, read_cam, PreparedSnippetDataset
 
 Prepared layout (format ``ganvo_lite.prepared`` version 1) under ``OUT``::
 
@@ -54,8 +54,8 @@ benchmarks.
 """
 from __future__ import annotations
 
-from ..data.prepared import (DONE_NAME, FORMAT, FORMAT_VERSION, MANIFEST_NAME, PreparedSnippetDataset, is_prepared,
-                             read_cam, read_list, read_manifest)
+from ..data.prepared import (DONE_NAME, FORMAT_VERSION, MANIFEST_NAME, PREPARED_FORMAT, PreparedSnippetDataset,
+                             is_prepared, read_cam, read_list, read_prepared_manifest)
 from . import units
 from .cityscapes import prepare_cityscapes
 from .kitti_odometry import ODOMETRY_TEST_SEQUENCES, parse_sequences, prepare_kitti_odometry
@@ -64,8 +64,8 @@ from .kitti_raw import (EIGEN_TEST_DRIVES, POSE_TEST_DRIVES, export_eigen_gt, lo
 from .units import PrepareOptions, PrepareSummary, write_cam
 
 __all__ = [
-    "FORMAT", "FORMAT_VERSION", "MANIFEST_NAME", "DONE_NAME", "EIGEN_TEST_DRIVES", "POSE_TEST_DRIVES",
+    "PREPARED_FORMAT", "FORMAT_VERSION", "MANIFEST_NAME", "DONE_NAME", "EIGEN_TEST_DRIVES", "POSE_TEST_DRIVES",
     "ODOMETRY_TEST_SEQUENCES", "PrepareOptions", "PrepareSummary", "prepare_kitti_raw", "prepare_kitti_odometry",
-    "prepare_cityscapes", "export_eigen_gt", "load_eigen_gt", "read_manifest", "is_prepared", "read_cam",
+    "prepare_cityscapes", "export_eigen_gt", "load_eigen_gt", "read_prepared_manifest", "is_prepared", "read_cam",
     "read_list", "write_cam", "raw_folder_name", "parse_sequences", "PreparedSnippetDataset", "units",
 ]

@@ -25,7 +25,7 @@ from tqdm import tqdm
 from ..data.cityscapes import hood_rows_kept
 from ..data.dataset import resize_with_intrinsics
 from ..data.odometry import write_poses
-from ..data.prepared import DONE_NAME, FORMAT, FORMAT_VERSION, MANIFEST_NAME, read_json
+from ..data.prepared import DONE_NAME, PREPARED_FORMAT, FORMAT_VERSION, MANIFEST_NAME, read_json
 from ..errors import DataFormatError
 from ..fileio import atomic_write, read_png, write_png
 
@@ -348,7 +348,7 @@ class PrepareRun:
             lists[list_name] = entries
         summary.train_snippets, summary.val_snippets = len(lists["train"]), len(lists["val"])
         manifest = {
-            "format": FORMAT, "version": FORMAT_VERSION, "dataset": summary.dataset,
+            "format": PREPARED_FORMAT, "version": FORMAT_VERSION, "dataset": summary.dataset,
             "size": [opt.height, opt.width], "snippet_length": opt.snippet_length, "options": opt.key(),
             "source_root": str(self.root), "train_folders": sorted(train), "val_folders": sorted(val),
             "folders": {k: {"name": r["name"], "frames": len(r["frames"]), "static_removed": r["static_removed"],

@@ -7,12 +7,13 @@ The names used by the rest of the course are re-exported here::
 """
 from __future__ import annotations
 
-from .checkpoint import (FORMAT, export_checkpoint, load_checkpoint, load_models, rng_state, save_checkpoint,
+from .checkpoint import (CHECKPOINT_FORMAT, export_checkpoint, load_checkpoint, load_models, rng_state, save_checkpoint,
                          set_rng_state)
 from .loop import CHECKPOINT_NAME, DepthCollapseError, ResumableSampler, Trainer, init_distributed, select_device
 from .step import Optimisers, forward_snippet, make_optimisers, reconstructed_targets, split_snippet, train_step
 
-__all__ = ["FORMAT", "CHECKPOINT_NAME", "save_checkpoint", "load_checkpoint", "load_models", "export_checkpoint", "rng_state",
+__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_NAME", "save_checkpoint", "load_checkpoint", "load_models", "export_checkpoint",
+           "rng_state",
            "set_rng_state", "Trainer", "DepthCollapseError", "ResumableSampler", "init_distributed",
            "select_device", "Optimisers", "make_optimisers", "forward_snippet", "reconstructed_targets",
            "split_snippet", "train_step"]

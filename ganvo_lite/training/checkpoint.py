@@ -30,9 +30,9 @@ from ..errors import CheckpointError
 from ..fileio import atomic_write
 from ..models import build_models
 
-FORMAT = "ganvo_lite.checkpoint/1"
+CHECKPOINT_FORMAT = "ganvo_lite.checkpoint/1"
 
-__all__ = ["FORMAT", "save_checkpoint", "load_checkpoint", "load_models", "load_weights", "check_state_dict",
+__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "load_checkpoint", "load_models", "load_weights", "check_state_dict",
            "export_checkpoint", "rng_state", "set_rng_state"]
 
 
@@ -56,9 +56,9 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         state = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # truncated/corrupt, or holding pickled python objects
         raise CheckpointError(path, _unreadable(path, exc)) from exc
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise CheckpointError(path, f"not a ganvo_lite checkpoint (format {found!r}, expected {FORMAT!r})")
+        raise CheckpointError(path, f"not a ganvo_lite checkpoint (format {found!r}, expected {CHECKPOINT_FORMAT!r})")
     return state
 
 

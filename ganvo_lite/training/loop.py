@@ -45,7 +45,7 @@ from ..config import Config
 from ..errors import CheckpointError, ConfigError, DepthCollapseError, TrainingInterrupted
 from ..fileio import atomic_write
 from ..models import build_models
-from .checkpoint import FORMAT, load_checkpoint, load_weights, rng_state, save_checkpoint, set_rng_state
+from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, load_weights, rng_state, save_checkpoint, set_rng_state
 from .data import build_train_set, build_val_sets
 from .step import make_optimisers, train_step
 from .validation import validate as validate_models
@@ -175,7 +175,7 @@ class Trainer:
     def state_dict(self) -> dict[str, Any]:
         self._sync_buffers()
         return {
-            "format": FORMAT,
+            "format": CHECKPOINT_FORMAT,
             "config": self.cfg.to_dict(),
             "step": self.step, "epoch": self.epoch, "batch_in_epoch": self.batch_in_epoch,
             "wall_time": self.wall_time,
