@@ -189,3 +189,14 @@ def test_evaluate_cli_refine_steps_adds_the_refined_rows(tiny_root, checkpoint, 
     net = ev.read_kitti_trajectory(out / "trajectories" / "kitti" / "09.txt")
     refined = ev.read_kitti_trajectory(out / "trajectories" / "kitti_refined" / "09.txt")
     assert refined.shape == net.shape and not np.allclose(refined, net)
+
+
+@pytest.mark.parametrize("option, value", [("--refine-steps", "-1"), ("--batch-size", "0"), ("--refine-levels", "0"),
+                                           ("--max-frames", "-2"), ("--cap", "0"), ("--ate-length", "1")])
+def test_evaluate_cli_out_of_range_option_is_one_line(tiny_root, checkpoint, tmp_path, capsys, option, value):
+    out = tmp_path / "never"
+    assert main(["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_root), "--out", str(out),
+                 option, value]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {option}: ") and value in err and "\n" not in err
+    assert not out.exists()  # checked before anything runs

@@ -14,6 +14,8 @@ One idea per module (every public name is also importable from ``ganvo_lite.eval
 - :mod:`.io` -- KITTI (12/13 columns) and TUM trajectory files.
 - :mod:`.baselines` -- what a model must beat. :mod:`.tables` -- printed tables, published rows.
 - :mod:`.arrays` -- input conversion with named errors; the rigid inverse (``geometry.invert_pose``).
+- :mod:`.runner` -- ``evaluate_checkpoint``: a checkpoint's Table II / Table I numbers, tables and files
+  (what ``python -m ganvo_lite evaluate`` runs), in documented pieces.
 
 All functions take numpy arrays or torch tensors and return numpy arrays / Python floats.
 Poses are 4x4 camera-to-world matrices (``T_w_cam``: they map camera points into the world), the
@@ -33,6 +35,10 @@ from .pose import (ATE_COMPONENTS, ODOMETRY_LENGTHS, ODOMETRY_STEP, YAW_STD_MIN,
                    ate_components, relative_pose_error, sequence_ate, snippet_ate, yaw_correlation,
                    yaw_errors)
 from .tables import PAPER_ATE_ROWS, PAPER_DEPTH_ROWS, format_ate_table, format_depth_table, format_pose_table
+from .runner import (EVALUATION_TASKS, GT_SOURCES, PAPER_NOTE, DepthEvaluation, EvaluationReport, PoseEvaluation,
+                     SequenceEvaluation, check_evaluation_options, depth_tables, evaluate_checkpoint,
+                     evaluate_depth_task, evaluate_pose_task, evaluate_sequence, gt_depth, load_depth_split,
+                     pose_tables, split_ground_truth, write_depth_files, write_pose_files)
 from .trajectory import (ATE_SNIPPET_LENGTH, gt_snippet_positions, integrate_relative_poses, path_length,
                          relative_poses, snippet_poses_from_vectors, snippet_positions_from_vectors,
                          snippets_for_ate, snippets_from_trajectory, trajectory_from_snippets)
@@ -51,4 +57,8 @@ __all__ = [
     "evaluate_trajectory", "format_trajectory_result", "sequence_pose_measures", "POSE_MEASURES", "constant_depth_baseline",
     "constant_velocity_baseline", "constant_velocity_snippets", "format_depth_table",
     "format_ate_table", "format_pose_table", "PAPER_DEPTH_ROWS", "PAPER_ATE_ROWS",
+    "evaluate_checkpoint", "EvaluationReport", "DepthEvaluation", "PoseEvaluation", "SequenceEvaluation",
+    "load_depth_split", "split_ground_truth", "gt_depth", "evaluate_depth_task", "evaluate_sequence",
+    "evaluate_pose_task", "depth_tables", "pose_tables", "write_depth_files", "write_pose_files",
+    "check_evaluation_options", "PAPER_NOTE", "EVALUATION_TASKS", "GT_SOURCES",
 ]
