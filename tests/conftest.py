@@ -17,6 +17,6 @@ def _deterministic_torch():
 @pytest.fixture(scope="session")
 def mini_root():
     """Root of the miniature dataset, rendered on first use (deterministic from its seed)."""
-    from ganvo_lite.data.synthetic import ensure_mini
+    from ganvo_lite.mini import ensure_mini
 
     return ensure_mini()

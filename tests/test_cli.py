@@ -319,10 +319,10 @@ def test_results_table_lists_every_metric_and_sizes_columns():
 
 def test_demo_shows_progress_while_the_dataset_renders(monkeypatch):
     """The demo asks ensure_mini for its progress bar (silent only with --quiet)."""
-    import ganvo_lite.data.synthetic as synthetic
+    import ganvo_lite.mini as mini
     from ganvo_lite.commands import demo
 
     calls = []
-    monkeypatch.setattr(synthetic, "ensure_mini", lambda **kw: calls.append(kw) or Path("/mini"))
+    monkeypatch.setattr(mini, "ensure_mini", lambda **kw: calls.append(kw) or Path("/mini"))
     assert demo._ensure_mini(quiet=False) == Path("/mini") and demo._ensure_mini(quiet=True) == Path("/mini")
     assert [c.get("progress") for c in calls] == [True, False]

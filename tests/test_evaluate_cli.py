@@ -162,9 +162,9 @@ def test_pose_vectors_from_cached_frames_match_the_window_dataset(tiny_root, che
 def test_evaluate_cli_with_explicit_kitti_roots(tiny_root, checkpoint, tmp_path, monkeypatch):
     # the real-KITTI way: split file, raw root and odometry root given, no --data (and no miniature
     # dataset is rendered for it)
-    import ganvo_lite.data.synthetic as synthetic
+    import ganvo_lite.mini as mini
 
-    monkeypatch.setattr(synthetic, "ensure_mini", lambda *a, **k: pytest.fail("miniature dataset requested"))
+    monkeypatch.setattr(mini, "ensure_mini", lambda *a, **k: pytest.fail("miniature dataset requested"))
     out = tmp_path / "k"
     assert main(["evaluate", "--checkpoint", str(checkpoint), "--split", str(tiny_root / "splits" / "eigen_test_files.txt"),
                  "--raw-root", str(tiny_root / "raw"), "--odometry-root", str(tiny_root / "odometry"),

@@ -111,13 +111,13 @@ def test_long_test_drives_have_depth_targets_along_the_whole_route(mini_root):
 @pytest.fixture(scope="module")
 def clean_and_hard(tmp_path_factory):
     """A 12-frame drive (every frame with depth) rendered clean and as the harder variant."""
-    from ganvo_lite.data import synthetic as syn
+    from ganvo_lite import mini
 
-    spec = syn.DriveSpec("2011_09_30", 95, "train", 12)
+    spec = mini.DriveSpec("2011_09_30", 95, "train", 12)
     base = tmp_path_factory.mktemp("warp_variants")
     drives = {}
     for variant in ("clean", "hard"):
-        syn.render_mini(base / variant, seed=11, workers=1, drives=(spec,), variant=variant)
+        mini.render_mini(base / variant, seed=11, workers=1, drives=(spec,), variant=variant)
         drives[variant] = kitti.RawDrive(base / variant / "raw", spec.date, spec.drive)
     return drives
 

@@ -32,7 +32,7 @@ from torch.utils.data import DataLoader
 from ..data import kitti
 from ..data.dataset import SnippetDataset, collate_snippets
 from ..data.splits import list_drives
-from ..data.synthetic import ensure_mini
+from ..mini import ensure_mini
 from ..fileio import read_png, write_png
 from ..prepare import PreparedSnippetDataset, prepare_kitti_raw
 from . import BenchContext

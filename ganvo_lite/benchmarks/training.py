@@ -7,11 +7,11 @@ Rows:
   preset's ``loss.gan_start_step``, so every timed step is a GAN step (D judges, L_d is in the loss).
   D is updated every ``loss.disc_every``-th step (kitti: 2), so one timed call is one such cycle of
   ``disc_every`` steps and the row reports the median over cycles of the *mean step time in a cycle*.
-* ``GAN cost ...`` (issue 12.5): the kitti preset's step at 128x416, batch 4, with the GAN on as the
+* ``GAN cost ...``: the kitti preset's step at 128x416, batch 4, with the GAN on as the
   preset configures it and with ``loss.gan=False`` (L_g only), timed **interleaved in one process** (on,
   off, off, on, on, off, ...: drift of the machine's load hits both alike), each as the mean over a
   2-step cycle (one step with a D update, one without, for ``disc_every = 2``; the no-GAN side runs the
-  same number of steps); medians over the repeats, and their ratio (the issue's target: <= 2).
+  same number of steps); medians over the repeats, and their ratio (the target: <= 2).
 
 Inputs are random snippets with a KITTI-like K (the step's cost does not depend on the pixel values).
 ``--quick`` runs tiny sizes for the harness' own tests (no numbers to report).
@@ -27,7 +27,7 @@ from ..models import build_models
 from ..training import make_optimisers, train_step
 from . import BenchContext, time_call, time_once, timing_stats
 
-#: batch and size of the GAN-cost comparison (the issue's workload: a kitti-preset step at batch 4)
+#: batch and size of the GAN-cost comparison (a kitti-preset step at batch 4)
 GAN_COST_BATCH, GAN_COST_SIZE = 4, (128, 416)
 
 

@@ -118,7 +118,7 @@ def _ensure_mini(quiet: bool) -> Path:
     """The miniature dataset, rendered first if needed, with a progress bar (frames rendered, ETA) on
     stderr while it renders (about half a minute on 2 idle cores, several on a busy machine)."""
     # imported on use, not at the top: building --help must not load torch / the library
-    from ..data.synthetic import ensure_mini
+    from ..mini import ensure_mini
 
     return ensure_mini(progress=not quiet)
 

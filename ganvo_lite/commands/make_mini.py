@@ -1,7 +1,7 @@
 """``python -m ganvo_lite make-mini``: render the miniature KITTI-layout dataset (deterministic).
 
 ``--variant hard`` renders the harder variant (exposure changes, vignetting, sensor noise, moving cars,
-specular patches; :class:`ganvo_lite.data.synthetic.Effects`) into its own folder (default
+specular patches; :class:`ganvo_lite.mini.Effects`) into its own folder (default
 ``data/mini_hard``); ``--effects noise,vignetting`` picks single switches (default folder ``data/mini_custom``).
 """
 from __future__ import annotations
@@ -40,13 +40,13 @@ def _effect_list(text: str) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     # imported on use, not at the top: building --help must not load torch / the library
-    from ..data import synthetic
+    from ..mini import ensure_mini, read_mini_manifest
 
     start = time.perf_counter()
     variant = args.effects if args.effects is not None else args.variant
-    root = synthetic.ensure_mini(args.root, seed=args.seed, force=args.force, workers=args.workers, verbose=True,
-                                 progress=not args.no_progress, variant=variant)
-    manifest = synthetic.read_manifest(root)
+    root = ensure_mini(args.root, seed=args.seed, force=args.force, workers=args.workers, verbose=True,
+                      progress=not args.no_progress, variant=variant)
+    manifest = read_mini_manifest(root)
     frames = manifest["frames"]
     on = [k for k, v in manifest.get("effects", {}).items() if v]
     print(f"{root}: {len(manifest['drives'])} drives ({frames['train']} train, {frames['val']} val, "

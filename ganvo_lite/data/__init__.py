@@ -15,8 +15,8 @@ Datasets::
     dataset.py      SnippetDataset (N-frame snippets with K, from the readers above)
     prepared.py     PreparedSnippetDataset and the readers of a folder written by ganvo_lite.prepare
 
-The synthetic miniature dataset: ``synthetic.py`` (render, ``ensure_mini``) and ``synthetic_scene.py``.
-Data flows one way: readers -> datasets; nothing here imports training or models.
+The miniature dataset is rendered by :mod:`ganvo_lite.mini` (written in these layouts, read with these readers).
+Data flows one way: readers -> datasets; nothing here imports training, models or the renderer.
 
 Submodules are imported on demand (``from ganvo_lite.data import kitti``) so that importing this
 package stays cheap.

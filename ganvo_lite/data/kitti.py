@@ -50,7 +50,7 @@ __all__ = [
     "mercator_to_latlon", "read_timestamps",
     "write_calib_cam_to_cam", "write_calib_velo_to_cam", "write_calib_imu_to_velo", "write_velodyne",
     "write_oxts", "write_timestamps", "RawDrive", "drive_folder_name",
-    # KITTI odometry readers/writers (defined in .odometry; design.md lists them under data.kitti too)
+    # KITTI odometry readers/writers (defined in .odometry, also importable from here)
     "read_odometry_calib", "write_odometry_calib", "read_poses", "write_poses", "read_times", "write_times",
 ]
 

@@ -9,7 +9,7 @@
   translation error in % of the length and rotation error in deg per 100 m, averaged over all
   segments. Monocular predictions are aligned first (:func:`~ganvo_lite.evaluation.alignment.align_trajectory`).
 - **RPE**: the error of every ``delta``-frame relative motion.
-- **Yaw** (issue 11): does the trajectory turn with the ground truth (:func:`yaw_errors`).
+- **Yaw**: does the trajectory turn with the ground truth (:func:`yaw_errors`).
 - **ATE by component** (:func:`ate_components`): how much of the 5-frame ATE each part of the motion
   (rotation, step direction, step length) causes on its own.
 """
@@ -234,7 +234,7 @@ def yaw_errors(gt_poses, pred_poses) -> dict:
       constant, std <= :data:`YAW_STD_MIN`: a correlation is undefined there, and a constant output
       has learnt no turn).
     - ``yaw_ratio``: spread ratio ``std(pred yaw) / std(gt yaw)`` (1 = turns of the right size;
-      the issue-11 symptom is about 1/3). NaN when the ground-truth yaw is constant.
+      a net that turns too little gives < 1). NaN when the ground-truth yaw is constant.
     - ``heading_gt_deg`` / ``heading_pred_deg``: total heading change, the sum of the per-frame yaws
       (so a full loop is 360, not 0).
     - ``heading_err_deg = |heading_pred - heading_gt|`` and ``heading_err_pct`` = that in % of

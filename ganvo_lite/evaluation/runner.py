@@ -574,6 +574,6 @@ def _dataset_root(task: str, data, split, raw_root, odometry_root) -> Path | Non
                   or (task in ("pose", "all") and odometry_root is None))
     if not needs_root:
         return None
-    from ..data.synthetic import ensure_mini  # imported on use: the renderer only when its dataset is needed
+    from ..mini import ensure_mini  # imported on use: the renderer only when its dataset is needed
 
     return Path(ensure_mini())

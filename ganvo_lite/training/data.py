@@ -26,7 +26,7 @@ import torch
 from ..config import Config
 from ..data.dataset import SnippetDataset
 from ..data.prepared import PreparedSnippetDataset, is_prepared
-from ..data.synthetic import ensure_mini
+from ..mini import ensure_mini
 
 __all__ = ["data_root", "val_data_root", "CachedSnippetDataset", "build_train_set", "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
 
