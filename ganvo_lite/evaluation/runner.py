@@ -131,7 +131,7 @@ class EvaluationReport:
 
 def check_evaluation_options(*, task: str = "all", gt: str = "auto", cap: float = DEPTH_CAP, max_frames: int = 0,
                              ate_length: int = ATE_SNIPPET_LENGTH, refine_steps: int = 0, refine_levels: int = 2,
-                             refine_scale: int = 1, batch_size: int = 8, names: dict | None = None) -> None:
+                             refine_scale: int = 2, batch_size: int = 8, names: dict | None = None) -> None:
     """Raise :class:`~ganvo_lite.errors.ConfigError` (one line: the option, the problem, what to pass) for the
     first value out of range. ``names`` maps a keyword to the name the user typed (``{"refine_steps":
     "--refine-steps"}`` for the command line)."""
