@@ -103,7 +103,7 @@ EOF
 cat "$RESULTS/step.log" >>"$RESULTS/SUMMARY.txt"
 
 # --- 4. short real training run on the miniature dataset, then evaluate -------------------------
-stage mini_render 240 "$PY" -c "from ganvo_lite.data.synthetic import ensure_mini; print(ensure_mini())"
+stage mini_render 240 "$PY" -c "from ganvo_lite.mini import ensure_mini; print(ensure_mini())"
 MINI="$("$PY" -c "from ganvo_lite.paths import mini_root; print(mini_root())")"
 rm -rf "$RESULTS/train_run"
 stage train 300 "$PY" -m ganvo_lite train --preset kitti --data "$MINI" --out "$RESULTS/train_run" \
