@@ -383,9 +383,9 @@ def evaluate_pose_task(models: dict, size: tuple[int, int], odometry_root: str |
                        batch_size: int = 8, refine: dict | None = None) -> PoseEvaluation:
     """Table I: :func:`evaluate_sequence` on every sequence name of ``sequences`` (e.g. ``["09", "10"]``).
 
-    ``checkpoint``: recorded in the result, its stem names the model's rows; ``refine``: ``{"steps", "levels", "scale"}`` or ``None`` (see
-    :func:`evaluate_sequence`). ``result`` is the ``pose_results.json`` dict.
-    """
+    ``checkpoint``: recorded in the result, its stem names the model's rows; ``refine``: ``{"steps",
+    "levels", "scale"}`` or ``None`` (see :func:`evaluate_sequence`). ``result`` is the ``pose_results.json``
+    dict."""
     L, N = int(pose_window), int(ate_length)
     refine = refine if refine is not None and refine["steps"] > 0 else None
     seqs = [evaluate_sequence(models, size, odometry_root, name, pose_window=L, ate_length=N, batch_size=batch_size,

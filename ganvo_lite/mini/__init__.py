@@ -49,7 +49,8 @@ from .textures import TEX_SIZE, TEXELS_PER_METRE, Materials, TextureBank, make_t
 from .writer import ensure_mini, read_mini_manifest, render_mini, variant_root
 
 __all__ = [
-    "GENERATOR_VERSION", "EFFECTS_VERSION", "DEFAULT_SEED", "IMAGE_HW", "MAX_DEPTH", "FRAME_RATE", "DriveSpec", "DRIVES",
+    "GENERATOR_VERSION", "EFFECTS_VERSION", "DEFAULT_SEED", "IMAGE_HW", "MAX_DEPTH", "FRAME_RATE", "DriveSpec",
+    "DRIVES",
     "DATE_CALIB", "DEPTH_TEST_STRIDE", "Effects", "VARIANTS", "intrinsics", "depth_frames", "write_date_calib",
     "drive_scene", "render_drive", "trajectory_stats", "render_mini", "ensure_mini", "read_mini_manifest",
     "variant_root", "lidar_scan", "effects_rng", "exposure_gains", "vignetting", "add_sensor_noise",

@@ -20,7 +20,8 @@ from ..fileio import write_png
 from .raycast import render_view
 from .scene import make_movers
 from .sensor import add_sensor_noise, effects_rng, exposure_gains, lidar_scan, vignetting
-from .spec import DATE_CALIB, DEFAULT_SEED, FRAME_RATE, IMAGE_HW, MAX_DEPTH, DriveSpec, Effects, depth_frames, drive_scene
+from .spec import (DATE_CALIB, DEFAULT_SEED, FRAME_RATE, IMAGE_HW, MAX_DEPTH, DriveSpec, Effects, depth_frames,
+                   drive_scene)
 
 __all__ = ["trajectory_stats", "DriveCamera", "render_frame", "write_drive_metadata", "render_drive", "render_task"]
 

@@ -249,7 +249,8 @@ def render_view(scene: Scene, K: np.ndarray, T_w_cam: np.ndarray, H: int, W: int
 
     # --- colour of each kind of pixel ---
     rgb = np.zeros((H, W, 3), dtype=np.float32)
-    rays = dict(K=K, R=R, c=c, xn=xn, yn=yn, ray_norm=np.sqrt(xn[None, :] ** 2 + yn[:, None] ** 2 + 1.0))  # |(xn, yn, 1)|
+    ray_norm = np.sqrt(xn[None, :] ** 2 + yn[:, None] ** 2 + 1.0)  # |(xn, yn, 1)|
+    rays = dict(K=K, R=R, c=c, xn=xn, yn=yn, ray_norm=ray_norm)
     boxes, ground, sky = fid >= 0, fid == -1, fid == -2
     if boxes.any():
         rgb[boxes] = shade_box_pixels(scene, faces, boxes, zbuf, abuf, bbuf, fid, rays, specular)
