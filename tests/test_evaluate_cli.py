@@ -57,13 +57,13 @@ def tiny_root(tmp_path_factory):
 def checkpoint(tmp_path_factory):
     from ganvo_lite.config import Config
     from ganvo_lite.models import build_models
-    from ganvo_lite.training import FORMAT, save_checkpoint
+    from ganvo_lite.training import CHECKPOINT_FORMAT, save_checkpoint
 
     torch.manual_seed(0)
     cfg = Config.preset("mini")
     models = build_models(cfg.model)
     path = tmp_path_factory.mktemp("ckpt") / "untrained.pt"
-    save_checkpoint(path, {"format": FORMAT, "config": cfg.to_dict(), "step": 0, "epoch": 0,
+    save_checkpoint(path, {"format": CHECKPOINT_FORMAT, "config": cfg.to_dict(), "step": 0, "epoch": 0,
                            "models": {k: m.state_dict() for k, m in models.items()}})
     return path
 
@@ -162,9 +162,9 @@ def test_pose_vectors_from_cached_frames_match_the_window_dataset(tiny_root, che
 def test_evaluate_cli_with_explicit_kitti_roots(tiny_root, checkpoint, tmp_path, monkeypatch):
     # the real-KITTI way: split file, raw root and odometry root given, no --data (and no miniature
     # dataset is rendered for it)
-    import ganvo_lite.data.synthetic as synthetic
+    import ganvo_lite.mini as mini
 
-    monkeypatch.setattr(synthetic, "ensure_mini", lambda *a, **k: pytest.fail("miniature dataset requested"))
+    monkeypatch.setattr(mini, "ensure_mini", lambda *a, **k: pytest.fail("miniature dataset requested"))
     out = tmp_path / "k"
     assert main(["evaluate", "--checkpoint", str(checkpoint), "--split", str(tiny_root / "splits" / "eigen_test_files.txt"),
                  "--raw-root", str(tiny_root / "raw"), "--odometry-root", str(tiny_root / "odometry"),
@@ -189,3 +189,14 @@ def test_evaluate_cli_refine_steps_adds_the_refined_rows(tiny_root, checkpoint, 
     net = ev.read_kitti_trajectory(out / "trajectories" / "kitti" / "09.txt")
     refined = ev.read_kitti_trajectory(out / "trajectories" / "kitti_refined" / "09.txt")
     assert refined.shape == net.shape and not np.allclose(refined, net)
+
+
+@pytest.mark.parametrize("option, value", [("--refine-steps", "-1"), ("--batch-size", "0"), ("--refine-levels", "0"),
+                                           ("--max-frames", "-2"), ("--cap", "0"), ("--ate-length", "1")])
+def test_evaluate_cli_out_of_range_option_is_one_line(tiny_root, checkpoint, tmp_path, capsys, option, value):
+    out = tmp_path / "never"
+    assert main(["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_root), "--out", str(out),
+                 option, value]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {option}: ") and value in err and "\n" not in err
+    assert not out.exists()  # checked before anything runs

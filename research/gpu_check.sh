@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One-shot GPU check for ganvo_lite: measures what the README's "Training on a GPU" section needs.
 #
-#   bash scripts/gpu_check.sh            # results in $OUT if set (the device runner's folder), else ./gpu_results
+#   bash research/gpu_check.sh            # results in $OUT if set (the device runner's folder), else ./gpu_results
 #
 # Stages (each under its own timeout; a failing stage is recorded and the next one still runs):
 #   1. environment: nvidia-smi, torch / CUDA versions, GPU name and memory
@@ -103,7 +103,7 @@ EOF
 cat "$RESULTS/step.log" >>"$RESULTS/SUMMARY.txt"
 
 # --- 4. short real training run on the miniature dataset, then evaluate -------------------------
-stage mini_render 240 "$PY" -c "from ganvo_lite.data.synthetic import ensure_mini; print(ensure_mini())"
+stage mini_render 240 "$PY" -c "from ganvo_lite.mini import ensure_mini; print(ensure_mini())"
 MINI="$("$PY" -c "from ganvo_lite.paths import mini_root; print(mini_root())")"
 rm -rf "$RESULTS/train_run"
 stage train 300 "$PY" -m ganvo_lite train --preset kitti --data "$MINI" --out "$RESULTS/train_run" \
