@@ -31,7 +31,7 @@ from typing import Any, ClassVar, Literal
 
 from .errors import ConfigError
 
-__all__ = ["ModelConfig", "LossConfig", "TrainConfig", "DataConfig", "Config", "PRESETS", "ConfigError",
+__all__ = ["ModelConfig", "LossConfig", "TrainConfig", "DataConfig", "Config", "ConfigSection", "PRESETS",
            "Range", "check_device", "POSITIVE", "NON_NEGATIVE", "COUNT", "SHARE", "MOMENTUM", "parse_value"]
 
 #: the named starting configurations (``Config.preset``, ``ModelConfig.preset``)
@@ -151,7 +151,7 @@ def _hints(klass) -> dict:
     return typing.get_type_hints(klass)
 
 
-class _Section:
+class ConfigSection:
     """What every config section shares: the checks (``RULES`` + annotations) and the dict round trip."""
 
     SECTION: ClassVar[str] = ""
@@ -198,7 +198,7 @@ class _Section:
 # ---------------------------------------------------------------------------------------------------------
 # the sections
 @dataclass
-class ModelConfig(_Section):
+class ModelConfig(ConfigSection):
     """Architecture of the three networks (E + G = DepthNet, D, the LSTM pose regressor): section ``model``."""
 
     SECTION: ClassVar[str] = "model"
@@ -374,7 +374,7 @@ class ModelConfig(_Section):
 
 
 @dataclass
-class LossConfig(_Section):
+class LossConfig(ConfigSection):
     """Terms of L_final = L_g + beta * L_d (paper eq. 5) and the optional extras (all off by default)."""
 
     SECTION: ClassVar[str] = "loss"
@@ -419,7 +419,7 @@ class LossConfig(_Section):
 
 
 @dataclass
-class TrainConfig(_Section):
+class TrainConfig(ConfigSection):
     """Optimisation, logging, checkpointing, device and the collapse guard."""
 
     SECTION: ClassVar[str] = "train"
@@ -475,7 +475,7 @@ class TrainConfig(_Section):
 
 
 @dataclass
-class DataConfig(_Section):
+class DataConfig(ConfigSection):
     """Where snippets come from and how they are shaped."""
 
     SECTION: ClassVar[str] = "data"

@@ -12,7 +12,7 @@ scales (rotation 0.1, forward/vertical translation 0.01, sideways translation 0.
 snippets mirrored left-right (``data.hflip``).
 "train" = ``python -m ganvo_lite train --preset mini --max-steps 1000 --set train.threads=1`` (the committed
 checkpoint); "ablation" = the runs of ``data/results/ablation.json`` (variant ``hflip_side_5e-4``, made with
-``scripts/ablation.py``: its seed-0 run is the "train" run to the last digit); "demo" = ``python -m ganvo_lite
+``research/ablation.py``: its seed-0 run is the "train" run to the last digit); "demo" = ``python -m ganvo_lite
 demo`` (the same preset and steps on 2 threads: exactly this test's run):
 
 =====================  =======  ========  =========  ====================  =======================

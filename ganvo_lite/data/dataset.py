@@ -330,9 +330,8 @@ class SnippetDataset(Dataset):
                 every ``stride``-th).
             min_speed: drop frames whose OXTS speed ``|(vf, vl, vu)|`` is below this (m/s).
             static_frames: frames to drop (see :func:`read_static_frames`).
-            Other arguments as for :class:`SnippetDataset`.
 
-        A drive with fewer frames than ``snippet_length`` raises :class:`DataFormatError`; a drive left
+        The other arguments are those of :class:`SnippetDataset`. A drive with fewer frames than ``snippet_length`` raises :class:`DataFormatError`; a drive left
         with too few frames after static-frame removal is skipped with a warning.
         """
         root = Path(root)

@@ -78,7 +78,7 @@ class SequenceEvaluation:
 
     ``result``: the sequence's entry of ``pose_results.json`` (``ate``, ``ate_direct``, ``yaw``,
     ``odometry``, ``rpe``, baselines, ``ate_components``, ``refined``); ``measures``: the flat
-    :data:`~ganvo_lite.evaluation.POSE_MEASURES` floats (``refined_measures`` the same after refinement, or
+    :data:`~ganvo_lite.evaluation.benchmark.POSE_MEASURES` floats (``refined_measures`` the same after refinement, or
     ``None``). Trajectories are ``(M, 4, 4)`` camera-to-world: ``gt`` (camera 2), ``trajectory`` (the net's
     motions chained, network scale), ``aligned`` (scaled onto ``gt`` by one least-squares scale),
     ``refined_aligned`` (``None`` without refinement); ``times``: ``(M,)`` seconds.

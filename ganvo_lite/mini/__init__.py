@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from .drive import render_drive, trajectory_stats
 from .raycast import camera_rays, render_view
-from .routes import LONG_DRIVE_FRAMES, DrivePlan, plan_drive
+from .routes import LONG_DRIVE_FRAMES, plan_drive
 from .scene import Box, MovingCar, Path2D, RoadStyle, Scene, make_layout, make_movers, make_scene
 from .sensor import add_sensor_noise, effects_rng, exposure_gains, lidar_scan, vignetting
 from .shading import SPECULAR_MATERIALS
@@ -55,6 +55,6 @@ __all__ = [
     "drive_scene", "render_drive", "trajectory_stats", "render_mini", "ensure_mini", "read_mini_manifest",
     "variant_root", "lidar_scan", "effects_rng", "exposure_gains", "vignetting", "add_sensor_noise",
     "TEX_SIZE", "TEXELS_PER_METRE", "Materials", "TextureBank", "make_texture_bank", "Path2D", "RoadStyle", "Box",
-    "Scene", "MovingCar", "make_layout", "make_movers", "make_scene", "DrivePlan", "LONG_DRIVE_FRAMES",
+    "Scene", "MovingCar", "make_layout", "make_movers", "make_scene", "LONG_DRIVE_FRAMES",
     "plan_drive", "camera_rays", "render_view", "SPECULAR_MATERIALS",
 ]
