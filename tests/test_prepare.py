@@ -14,7 +14,7 @@ import torch
 from ganvo_lite import prepare as prep
 from ganvo_lite.__main__ import main
 from ganvo_lite.data import kitti, odometry
-from ganvo_lite.errors import DataFormatError
+from ganvo_lite.errors import ConfigError, DataFormatError
 from ganvo_lite.fileio import write_png
 from ganvo_lite.training import load_checkpoint
 
@@ -429,3 +429,88 @@ def test_only_test_sequences_is_an_error_not_an_empty_success(tmp_path):
         prep.prepare_kitti_odometry(root, tmp_path / "out", "09", progress=False)
     s = prep.prepare_kitti_odometry(root, tmp_path / "out", "09", include_test=True, progress=False)
     assert s.written == ["09"]
+
+
+# ---- the grey odometry download (image_0, P0) as well as the colour one (image_2, P2) ----
+K_P2 = np.array([[300.0, 0, 240.0], [0, 280.0, 70.0], [0, 0, 1.0]])   # a colour camera K unlike P0's K_SRC
+# hand-computed at 128x416: fx, cx * 0.832; fy, cy * 128/150
+K_P2_128x416 = np.array([[249.6, 0, 199.68], [0, 238.93333333, 59.73333333], [0, 0, 1.0]])
+
+
+def _write_grey_odometry(root, seq, n=N_FRAMES, seed=0, colour_too=False):
+    """A sequence with grey image_0 frames (1-channel PNGs), P0 = K_SRC [I|0], P2 = K_P2 [I|(0.06,0,0)]."""
+    rng = np.random.default_rng(seed)
+    d = root / "sequences" / seq
+    greys = []
+    for i in range(n):
+        grey = cv2.cvtColor(_frame(rng), cv2.COLOR_RGB2GRAY)
+        greys.append(grey)
+        write_png(d / "image_0" / f"{i:06d}.png", grey)
+        if colour_too:
+            write_png(d / "image_2" / f"{i:06d}.png", _frame(rng))
+    P = odometry.odometry_projections(K_SRC)
+    P[2] = K_P2 @ np.hstack([np.eye(3), [[0.06], [0], [0]]])
+    odometry.write_odometry_calib(d / "calib.txt", P, T_VELO_TO_CAM0)
+    odometry.write_times(d / "times.txt", 0.1 * np.arange(n))
+    odometry.write_poses(root / "poses" / f"{seq}.txt", _poses(n))
+    return greys
+
+
+def test_kitti_odometry_grey_layout_is_found_and_read_as_camera_0(tmp_path):
+    root = tmp_path / "odometry_gray"
+    greys = _write_grey_odometry(root, "07")
+    out = tmp_path / "out"
+    # no --split: the default sequences 00-08 that the root holds (here only 07), as with a one-sequence sample
+    s = prep.prepare_kitti_odometry(root, out, progress=False)
+    assert s.written == ["07"] and s.train_snippets == len(KEPT) - 2
+    assert prep.read_manifest(out)["camera"] == {"07": 0}
+    np.testing.assert_allclose(prep.read_cam(out / "07" / "cam.txt"), K_128x416, rtol=1e-7, atol=1e-6)  # P0's K
+    # frames: the grey resize (cv2 directly, INTER_AREA when shrinking) in all three channels
+    got = cv2.imread(str(out / "07" / "000000.png"), cv2.IMREAD_UNCHANGED)
+    ref = cv2.resize(greys[0], (416, 128), interpolation=cv2.INTER_AREA)
+    assert got.shape == (128, 416, 3) and all(np.array_equal(got[..., c], ref) for c in range(3))
+    poses = odometry.read_poses(out / "07" / "poses.txt")       # camera 0's poses of the kept frames
+    np.testing.assert_allclose(poses[:, 2, 3], [0, 1, 2, 3, 4, 5])
+    # asked for the colour camera on a grey-only root: the error names the folders looked for
+    with pytest.raises(DataFormatError, match="looked for sequences/<NN>/image_2"):
+        prep.prepare_kitti_odometry(root, tmp_path / "out2", camera=2, progress=False)
+    with pytest.raises(ConfigError, match="camera must be one of"):
+        prep.prepare_kitti_odometry(root, tmp_path / "out3", camera=1, progress=False)
+
+
+def test_kitti_odometry_camera_choice_when_both_layouts_exist(tmp_path, capsys):
+    root = tmp_path / "odometry"
+    _write_grey_odometry(root, "05", colour_too=True)
+    out = tmp_path / "out"
+    args = ["prepare", "kitti-odometry", "--root", str(root), "--out", str(out), "--split", "05", "--quiet"]
+    assert main(args) == 0                                      # automatic: the colour camera first
+    np.testing.assert_allclose(prep.read_cam(out / "05" / "cam.txt"), K_P2_128x416, rtol=1e-7, atol=1e-6)
+    assert prep.read_manifest(out)["camera"] == {"05": 2}
+    img = cv2.imread(str(out / "05" / "000000.png"))
+    assert not np.array_equal(img[..., 0], img[..., 1])        # colour
+    assert main(args + ["--camera", "0"]) == 0                  # switching camera redoes the folder
+    assert "folders written: 1, skipped (already done): 0" in capsys.readouterr().out
+    np.testing.assert_allclose(prep.read_cam(out / "05" / "cam.txt"), K_128x416, rtol=1e-7, atol=1e-6)
+    img = cv2.imread(str(out / "05" / "000000.png"))
+    assert np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 0], img[..., 2])
+    assert main(args + ["--camera", "0"]) == 0                  # same camera again: resumed (skipped)
+    assert "folders written: 0, skipped (already done): 1" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("option,value", [("--snippet-length", "4"), ("--snippet-length", "0"), ("--height", "0"),
+                                          ("--width", "-3"), ("--val-fraction", "1"), ("--val-fraction", "-0.1"),
+                                          ("--min-speed", "-1"), ("--min-image-change", "1.5"), ("--workers", "0")])
+def test_prepare_refuses_out_of_range_options(tmp_path, capsys, option, value):
+    """A one-line error naming the option and its value, exit status 1, nothing written."""
+    root = tmp_path / "odometry"
+    root.mkdir()
+    out = tmp_path / "out"
+    code = main(["prepare", "kitti-odometry", "--root", str(root), "--out", str(out), "--quiet", option, value])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and option in err[0] and value in err[0] and err[0].startswith("error:")
+    assert not out.exists()
+
+
+def test_camera_option_is_for_odometry_only(tmp_path, capsys):
+    code = main(["prepare", "cityscapes", "--root", str(tmp_path), "--out", str(tmp_path / "o"), "--camera", "0"])
+    assert code == 1 and "--camera applies to kitti-odometry only" in capsys.readouterr().err

@@ -11,6 +11,8 @@ Examples::
         --split monodepth2/splits/eigen_zhou/train_files.txt --val-split monodepth2/splits/eigen_zhou/val_files.txt \\
         --test-split monodepth2/splits/eigen/test_files.txt
     python -m ganvo_lite prepare kitti-odometry --root /data/kitti_odometry --out /data/prep/odom --split 00-08
+    # the grey download (data_odometry_gray: image_0), found automatically or asked for with --camera 0
+    python -m ganvo_lite prepare kitti-odometry --root /data/kitti_odometry_gray --out /data/prep/odom_grey --camera 0
     python -m ganvo_lite prepare cityscapes --root /data/cityscapes --out /data/prep/cs --split train,val
 
 Re-running the same command resumes: finished folders are skipped. The output layout is described in
@@ -37,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", default=None,
                    help="training material. kitti-raw: 'eigen' (default: every drive but the test drives, split "
                         "by drive) or a split FILE of frames (e.g. eigen_zhou/train_files.txt); kitti-odometry: "
-                        "sequences (default 00-08); cityscapes: subsets (default train; e.g. train,val)")
+                        "sequences (default: those of 00-08 that --root holds); cityscapes: subsets (default train; e.g. train,val)")
     p.add_argument("--val-split", default=None,
                    help="validation material in the same form as --split (default: --val-fraction of the "
                         "training drives/sequences/runs; with a kitti-raw split file, none)")
@@ -49,6 +51,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--keep-pose-test-drives", action="store_true",
                    help="kitti-raw: also train on 2011_09_30_drive_0033/0034 (odometry 09/10: invalidates Table I)")
     p.add_argument("--include-test", action="store_true", help="kitti-odometry: allow sequences 09 and 10")
+    p.add_argument("--camera", type=int, default=None, choices=(0, 2),
+                   help="kitti-odometry: 2 = the colour download (image_2, P2), 0 = the grey one (image_0, P0; "
+                        "written as 3 equal channels). Default: image_2 where present, else image_0")
     p.add_argument("--static-frames", type=Path, default=None,
                    help="a static-frames file (SfMLearner's static_frames.txt) of frames to drop")
     p.add_argument("--min-speed", type=float, default=1.0,
@@ -68,15 +73,34 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", type=Path, default=None, help="also write the summary as JSON here")
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """Refuse out-of-range options before anything is read or written: :class:`ConfigError` naming the
+    option, its value and the allowed range (the CLI prints it on one line and exits with status 1)."""
+    from ..errors import ConfigError
+
+    problems = [
+        (args.snippet_length < 1 or args.snippet_length % 2 == 0, "--snippet-length", args.snippet_length,
+         "an odd number >= 1 (the target is the centre frame)"),
+        (args.height < 1, "--height", args.height, "a positive number of pixels"),
+        (args.width < 1, "--width", args.width, "a positive number of pixels"),
+        (not 0.0 <= args.val_fraction < 1.0, "--val-fraction", args.val_fraction, "in [0, 1)"),
+        (not args.min_speed >= 0.0, "--min-speed", args.min_speed, ">= 0 (m/s)"),
+        (not 0.0 <= args.min_image_change <= 1.0, "--min-image-change", args.min_image_change, "in [0, 1]"),
+        (args.workers < 1, "--workers", args.workers, ">= 1"),
+    ]
+    for bad, option, value, allowed in problems:
+        if bad:
+            raise ConfigError(f"prepare: {option} must be {allowed}, got {value}")
+    if args.camera is not None and args.dataset != "kitti-odometry":
+        raise ConfigError(f"prepare: --camera applies to kitti-odometry only (got it with {args.dataset})")
+
+
 def run(args: argparse.Namespace) -> int:
     # imported on use, not at the top: building --help must not load torch / the library
     from .. import prepare as prep
     from ..fileio import atomic_write
 
-    if args.snippet_length < 1 or args.snippet_length % 2 == 0:
-        raise SystemExit(f"prepare: --snippet-length must be odd and >= 1, got {args.snippet_length}")
-    if args.height < 1 or args.width < 1:
-        raise SystemExit(f"prepare: --height/--width must be positive, got {args.height}x{args.width}")
+    check_options(args)
     opt = prep.PrepareOptions(height=args.height, width=args.width, snippet_length=args.snippet_length,
                               min_speed=args.min_speed, min_image_change=args.min_image_change,
                               remove_static=not args.keep_static, crop_hood=not args.no_hood_crop,
@@ -89,8 +113,8 @@ def run(args: argparse.Namespace) -> int:
             export_gt=not args.no_gt, **common)
     elif args.dataset == "kitti-odometry":
         summary = prep.prepare_kitti_odometry(
-            args.root, args.out, args.split or "00-08", val_sequences=args.val_split,
-            static_frames=args.static_frames, include_test=args.include_test, **common)
+            args.root, args.out, args.split, val_sequences=args.val_split,
+            static_frames=args.static_frames, include_test=args.include_test, camera=args.camera, **common)
     else:
         summary = prep.prepare_cityscapes(args.root, args.out, args.split or "train", val_split=args.val_split,
                                           **common)

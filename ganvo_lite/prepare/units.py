@@ -110,6 +110,10 @@ class Unit:
     crop_hood: bool = False
     static_names: set = field(default_factory=set)    # frame ids listed as static
     name_sep: str = " "                               # item name = name + name_sep + frame (SnippetDataset's)
+    # KITTI odometry: which camera's images (0/1 grey, 2/3 colour); part of the resume key, so switching
+    # between the grey and the colour layout redoes the folder. Grey frames are replicated to 3 channels.
+    camera: int | None = None
+    grey: bool = False
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -201,7 +205,8 @@ def _prepare_unit(unit: Unit, out: Path, opt: PrepareOptions, progress: bool) ->
             record = read_json(marker)
         except DataFormatError:
             record = {}
-        if record.get("options") == opt.key() and record.get("name") == unit.name:
+        if (record.get("options") == opt.key() and record.get("name") == unit.name
+                and record.get("camera") == unit.camera):
             return record, True
     _clear_folder(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -223,6 +228,11 @@ def _prepare_unit(unit: Unit, out: Path, opt: PrepareOptions, progress: bool) ->
     for i in bar:
         path = unit.image_paths[i]
         img = read_png(path)
+        if unit.grey and img.ndim == 2:  # a grey camera: the same channel three times (the nets read RGB)
+            img = np.repeat(img[:, :, None], 3, axis=2)
+        elif unit.grey:
+            raise DataFormatError(path, f"expected a grey (1-channel) image of camera {unit.camera}, found shape "
+                                        f"{img.shape}")
         if img.ndim != 3:
             raise DataFormatError(path, f"expected a colour image, found shape {img.shape}")
         if first_shape is None:
@@ -259,7 +269,7 @@ def _prepare_unit(unit: Unit, out: Path, opt: PrepareOptions, progress: bool) ->
         "name": unit.name, "name_sep": unit.name_sep, "source": str(unit.source), "frames": [unit.frames[i] for i in kept],
         "frames_in": n, "static_removed": n - len(kept), "has_poses": has_poses,
         "static_method": ("none" if not opt.remove_static else "speed" if speeds is not None else "image"),
-        "original_size": list(first_shape), "options": opt.key(),
+        "original_size": list(first_shape), "options": opt.key(), "camera": unit.camera,
     }
     write_json(marker, record)  # last: the folder is complete
     return record, False
