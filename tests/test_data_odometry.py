@@ -31,7 +31,7 @@ def test_read_odometry_calib_hand_file(tmp_path):
     assert c["P1"][0, 3] == -386.1448
     assert c["Tr"].shape == (4, 4) and c["Tr"][0, 1] == -0.9999672484946 and c["Tr"][2, 3] == -0.2921968648686
     np.testing.assert_array_equal(c["Tr"][3], [0, 0, 0, 1])
-    # also reachable as data.kitti.read_odometry_calib (design.md lists it there)
+    # also reachable as data.kitti.read_odometry_calib (the raw reader module re-exports it)
     assert kitti.read_odometry_calib is odometry.read_odometry_calib
 
 
@@ -99,7 +99,7 @@ def test_odometry_sequence(tmp_path):
 
 
 # ----------------------------------------------------------------------------------------------------
-# grey camera 0 (the official data_odometry_gray layout), issue 11 item 3
+# grey camera 0 (the official data_odometry_gray layout)
 # ----------------------------------------------------------------------------------------------------
 def _write_grey_sequence(root, seq="07", n=6, with_tr=False):
     """sequences/<seq>/image_0/<6 digits>.png (single-channel), calib.txt, times.txt, poses/<seq>.txt."""
@@ -163,7 +163,7 @@ REAL_07 = Path(__file__).resolve().parents[2] / "shared" / "real" / "kitti_odome
 
 
 @pytest.mark.skipif(not REAL_07.is_dir(), reason=f"real KITTI sample not present at {REAL_07} "
-                    "(it is not part of the repository; see issue 11)")
+                    "(its full-size frames are not part of the repository; data/real/ holds a 64x208 copy)")
 def test_real_kitti_odometry_07_grey_sample_loads():
     s = odometry.OdometrySequence(REAL_07, 7, camera=0)
     assert len(s) == 160 and s.image_size == (370, 1226)

@@ -388,7 +388,7 @@ def test_parallel_workers_give_the_same_output(raw_root, tmp_path):
 
 
 def test_train_command_reads_a_prepared_folder(raw_root, tmp_path):
-    """`train --data PREPARED` trains on the prepared snippets (issue 7: one train command for all data)."""
+    """`train --data PREPARED` trains on the prepared snippets (one train command for all data)."""
     root, _ = raw_root
     out = tmp_path / "prepared"
     prep.prepare_kitti_raw(root, out, "eigen", val_fraction=0.0, progress=False)
@@ -404,7 +404,7 @@ def test_train_command_reads_a_prepared_folder(raw_root, tmp_path):
 @pytest.mark.parametrize("dataset,expected", [("kitti-raw", "image_02/data"), ("kitti-odometry", "image_2"),
                                               ("cityscapes", "leftImg8bit_sequence")])
 def test_root_without_input_frames_is_an_error(tmp_path, capsys, dataset, expected):
-    """Issue 13 item 3: an empty (or wrong) root must not 'succeed' with 0 frames written."""
+    """An empty (or wrong) root must not "succeed" with 0 frames written."""
     root = tmp_path / "empty_root"
     root.mkdir()
     (root / "unrelated.txt").write_text("not a dataset\n")

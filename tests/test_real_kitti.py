@@ -1,8 +1,10 @@
-"""Real images (issue 11.3): the first 160 frames of KITTI odometry sequence 07 (grey camera 0), when present.
+"""Real images: the first 160 frames of KITTI odometry sequence 07 (grey camera 0), full size, when present.
 
 The folder is not part of the repository (KITTI's licence; see its README): it is looked for at
 ``<repo>/../shared/real/kitti_odometry_07_160`` or where ``GANVO_REAL_KITTI07`` points, and the tests skip
-with the reason when it is absent (a user's fresh clone). Nothing from it is written anywhere.
+with the reason when it is absent (a user's fresh clone). Nothing from it is written into the repository.
+The 64x208 copy that travels with the repository (``data/real/``) is checked against it here, and on its own
+in ``tests/test_real_sample.py``.
 
 The committed model's pose is evaluated with the project's measures and the numbers are printed
 (``pytest -s`` shows them); no bound is asserted -- the model was trained on the miniature synthetic
@@ -12,6 +14,7 @@ import math
 import os
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -96,3 +99,41 @@ def test_committed_model_pose_on_real_kitti_07(seq):
     for k in ("ate", "ate_direct", "heading_gt_deg", "heading_pred_deg", "rpe_trans", "rpe_rot", "path_m"):
         assert math.isfinite(m[k]), k
     assert np.isfinite(full["ate"])
+
+
+def test_prepare_the_grey_download_unchanged_command(tmp_path, capsys):
+    """`prepare kitti-odometry --root <the grey sample> --out OUT`, nothing else: camera 0 found by itself,
+    the default sequences reduced to the one the root has, K = P0 scaled to 416x128, camera-0 poses."""
+    from ganvo_lite import prepare as prep
+    from ganvo_lite.__main__ import main
+    from ganvo_lite.data.odometry import read_poses
+
+    out = tmp_path / "out"
+    assert main(["prepare", "kitti-odometry", "--root", str(ROOT), "--out", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "frames written: 157, static frames removed: 3" in text and "snippet centres: train 155" in text
+    assert prep.read_manifest(out)["camera"] == {"07": 0}
+    K = prep.read_cam(out / "07" / "cam.txt")
+    # P0 of 07: fx = fy = 707.0912, cx = 601.8873, cy = 183.1104 at 1226x370 -> 416x128 (hand-computed scales)
+    np.testing.assert_allclose(K, [[707.0912 * 416 / 1226, 0, 601.8873 * 416 / 1226],
+                                   [0, 707.0912 * 128 / 370, 183.1104 * 128 / 370], [0, 0, 1]], rtol=1e-7)
+    poses = read_poses(out / "07" / "poses.txt")
+    np.testing.assert_allclose(poses, read_poses(ROOT / "poses" / "07.txt")[3:], atol=1e-9)  # frames 3-159 kept
+    img = cv2.imread(str(out / "07" / "000003.png"))
+    assert img.shape == (128, 416, 3) and np.array_equal(img[..., 0], img[..., 2])
+
+
+def test_committed_sample_is_the_originals_resized(seq):
+    """data/real/kitti_odometry_07: each frame = the original resized to 208x64 with INTER_AREA, poses and
+    times the same text, P0..P3 rows scaled by 208/1226 and 64/370."""
+    from ganvo_lite.data.odometry import OdometrySequence
+
+    small = OdometrySequence(REPO / "data" / "real" / "kitti_odometry_07", "07", camera=0)
+    assert small.frames == seq.frames
+    for i in (0, 77, 159):
+        ref = cv2.resize(seq.image(i)[..., 0], (208, 64), interpolation=cv2.INTER_AREA)
+        assert np.array_equal(small.image(i)[..., 0], ref)
+    assert (small.poses_path.read_text() == seq.poses_path.read_text())
+    S = np.diag([208 / 1226, 64 / 370, 1.0])
+    for k in ("P0", "P1", "P2", "P3"):
+        np.testing.assert_allclose(small.calib()[k], S @ seq.calib()[k], rtol=1e-11, atol=1e-9)

@@ -21,15 +21,20 @@ Prepared layout (format ``ganvo_lite.prepared`` version 1) under ``OUT``::
                                       excluded drives and why, counts; written last (the run is complete)
     OUT/train.txt, OUT/val.txt        snippet centres, one per line: "<folder> <frame id>"
     OUT/<folder>/<frame id>.png       the kept frames, RGB uint8 at H x W (default 128 x 416), original ids
-    OUT/<folder>/cam.txt              3 lines of 3 numbers: K of camera 2 at H x W (after crop and resize)
+    OUT/<folder>/cam.txt              3 lines of 3 numbers: K of the camera at H x W (after crop and resize):
+                                      camera 2, or camera 0 for the grey odometry download (image_0)
     OUT/<folder>/poses.txt            (when the source has poses) one line per kept frame, 12 numbers =
-                                      row-major 3x4 [R|t] camera-2-to-world (KITTI odometry poses format)
+                                      row-major 3x4 [R|t] camera-to-world of that camera (KITTI poses format)
     OUT/<folder>/.done.json           per-folder marker, written last and atomically: the kept frame ids
                                       in order, how many static frames were dropped, the options used
     OUT/eigen_test/test_files.txt     (kitti-raw with --test-split) the test frames, Eigen style, in order
     OUT/eigen_test/depth/<drive>_<frame>.npz   their velodyne ground truth at the original image size,
                                       key "depth": (H0, W0) float32 metres, 0 = no LiDAR point
                                       (:func:`ganvo_lite.data.kitti.velodyne_to_depth`, the published protocol)
+
+Grey odometry frames (``image_0``) are written as RGB PNGs with the grey value in all three channels, so
+every prepared folder reads the same way; the manifest's ``"camera"`` says which camera each odometry folder
+came from.
 
 Folders: KITTI raw ``<date>_drive_<NNNN>_sync_02`` (SfMLearner's name: drive + camera), KITTI odometry
 ``<NN>``, Cityscapes ``<city>_<seq>_<first frame>`` (one 30-frame run). A snippet of N frames centred on
