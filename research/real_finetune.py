@@ -55,7 +55,7 @@ RESULTS = REPO / "data" / "results" / "real_finetune.json"
 CONFIGS = REPO / "data" / "configs"
 TRAIN_FRAMES = range(0, 120)                      # 07 frames trained on
 HELDOUT_FRAMES = range(120, 160)                  # 07 frames held out
-RAW_TRAIN_FRAMES = range(0, 70)                   # raw frames trained on (recipes "+raw")
+RAW_TRAIN_FRAMES = range(0, 70)                   # raw frames trained on (a recipe with raw frames)
 RAW_HELDOUT_FRAMES = range(70, 91)                # raw frames held out (colour L_g)
 STEPS = 200
 
@@ -72,13 +72,13 @@ RECIPES = {
                                           ["train.lr=2e-6", "train.pose_lr_scale=100",
                                            "train.lr_decay_every_fraction=0"]),
     "finetune_lr2e-4_mixed": (True, False, True, False, ["train.lr=2e-4", "train.lr_decay_every_fraction=0"]),
-    "finetune_depth_lr_1/100_+raw": (True, True, False, False,
-                                     ["train.lr=2e-6", "train.pose_lr_scale=100",
-                                      "train.lr_decay_every_fraction=0"]),
     "scratch": (False, False, False, False, []),
 }
-#: the recipe the committed real model and data/configs/real_finetune.json use (chosen from the sweep)
-CHOSEN = "finetune_depth_lr_1/100"
+#: the recipe and budget of the committed real model (chosen from the sweep)
+CHOSEN = "finetune_depth_lr_1/100_bn_frozen"
+COMMIT_STEPS = 400
+#: the recipe of data/configs/real_finetune.json: the chosen one without the driver-only batch-norm freeze
+CONFIG_RECIPE = "finetune_depth_lr_1/100"
 
 
 def recipe_config(name: str, seed: int = 0, steps: int = STEPS, threads: int = 1) -> Config:
@@ -365,7 +365,7 @@ def describe() -> dict:
     return {
         "how": "python research/real_finetune.py sweep (mini preset + each recipe's overrides, 1 torch thread, "
                "batch 4, 64x208; trained on KITTI odometry 07 frames 0-119 of data/real/ (+ raw colour frames "
-               "0-69 for '+raw'; + as many rendered miniature snippets for 'mixed'); measured on 07 frames "
+               "0-69 where a recipe says so; + as many rendered miniature snippets for 'mixed'); measured on 07 frames "
                "120-159 (held out) and 0-119 (trained on); L_g in eval mode without augmentation; "
                "the machine's 2 cores were shared with other jobs (seconds are not comparable)",
         "train_frames_07": [TRAIN_FRAMES.start, TRAIN_FRAMES.stop - 1],
@@ -396,7 +396,7 @@ def sweep(recipes, seeds, steps: int, work: Path) -> None:
     print(json.dumps(base))
     for seed in seeds:
         for name in recipes:
-            tag = f"{name.replace('/', '_')}_s{seed}"
+            tag = f"{name.replace('/', '_')}_s{seed}_{steps}"
             trainer, secs = train_recipe(name, seed, prep, work / "runs" / tag, steps)
             row = {"recipe": name, "seed": seed, "steps": steps, "seconds": round(secs, 1),
                    **measure(trainer.models, trainer.cfg, prep, real, reference, images)}
@@ -413,7 +413,7 @@ def write_configs() -> list[Path]:
     whole configs for ``train --config FILE --data PREPARED`` (``--init-from`` for the fine-tune)."""
     CONFIGS.mkdir(parents=True, exist_ok=True)
     out = []
-    for fname, recipe in (("real_finetune.json", CHOSEN), ("real_scratch.json", "scratch")):
+    for fname, recipe in (("real_finetune.json", CONFIG_RECIPE), ("real_scratch.json", "scratch")):
         cfg = recipe_config(recipe, seed=0, steps=STEPS, threads=1)
         cfg.data.cache_frames = True
         path = CONFIGS / fname
@@ -422,18 +422,28 @@ def write_configs() -> list[Path]:
     return out
 
 
-def commit(work: Path, steps: int = STEPS) -> None:
-    """Train the chosen recipe (seed 0) and export it as data/checkpoints/ganvo_mini_real.pt."""
-    from ganvo_lite.training.checkpoint import export_checkpoint
+def commit(work: Path, steps: int = COMMIT_STEPS, from_run: Path | None = None) -> None:
+    """Train the chosen recipe (seed 0) and export it as data/checkpoints/ganvo_mini_real.pt; with ``from_run``,
+    export that run's checkpoint instead (a sweep run of the same recipe, seed and steps: the same training)."""
     from ganvo_lite.training import load_models
+    from ganvo_lite.training.checkpoint import export_checkpoint
 
     torch.set_num_threads(1)
     prep = prepare_real(work)
-    trainer, secs = train_recipe(CHOSEN, 0, prep, work / "runs" / "commit", steps)
-    export_checkpoint(trainer.checkpoint_path, REAL_CKPT)
+    if from_run is None:
+        trainer, _ = train_recipe(CHOSEN, 0, prep, work / "runs" / "commit", steps)
+        src = trainer.checkpoint_path
+    else:
+        src = Path(from_run) / "checkpoint.pt"
+    export_checkpoint(src, REAL_CKPT)
     models, cfg = load_models(REAL_CKPT, "cpu")  # the float16 export, as users load it
-    row = {"recipe": CHOSEN, "seed": 0, "steps": steps, "committed": str(REAL_CKPT.relative_to(REPO)),
-           **measure(models, cfg, prep)}
+    images = picture_images()
+    mini, _ = load_models(MINI_CKPT, "cpu")
+    reference = {k: inference.predict_depth(mini["depth"], v) for k, v in images.items()}
+    row = {"recipe": CHOSEN, "seed": 0, "steps": steps, "file": str(REAL_CKPT.relative_to(REPO)),
+           "how": f"python research/real_finetune.py commit (recipe {CHOSEN!r}, seed 0, {steps} steps, from "
+                  f"{MINI_CKPT.relative_to(REPO)}), exported float16; measured from the exported file",
+           **measure(models, cfg, prep, None, reference, images)}
     results = load_results()
     results["committed"] = row
     save_results(results)
@@ -453,7 +463,9 @@ def main(argv=None) -> int:
     sub.add_parser("configs")
     c = sub.add_parser("commit")
     c.add_argument("--work", type=Path, default=REPO / "runs" / "real_finetune")
-    c.add_argument("--steps", type=int, default=STEPS)
+    c.add_argument("--steps", type=int, default=COMMIT_STEPS)
+    c.add_argument("--from-run", type=Path, default=None,
+                   help="export this finished run of the chosen recipe (seed 0, same steps) instead of training")
     args = p.parse_args(argv)
     if args.cmd == "sample":
         make_sample(args.shared)
@@ -463,7 +475,7 @@ def main(argv=None) -> int:
         for path in write_configs():
             print(f"wrote {path}")
     else:
-        commit(args.work)
+        commit(args.work, args.steps, args.from_run)
     return 0
 
 
