@@ -460,6 +460,11 @@ class TrainConfig(ConfigSection):
     collapse_warmup: int = 300       # steps before the collapse check starts (spread is small at init)
     collapse_patience: int = 3       # consecutive log rows below the threshold before acting
     collapse_action: Literal["stop", "warn"] = "stop"  # "stop" (raise DepthCollapseError) or "warn" (log and continue)
+    # networks whose batch-norm layers stay in eval mode while training: normalised by their running statistics,
+    # which stay fixed, while their weights still learn. For fine-tuning on a small set from another domain
+    # (grey real frames after rendered colour ones): without it a depth net with a 100x lower lr still had its
+    # BN statistics moved 7 % (median) towards the new frames, and its depth on colour frames got flatter
+    frozen_bn: tuple[Literal["depth", "pose", "disc"], ...] = ()
 
     RULES: ClassVar[dict[str, Range]] = {
         "seed": NON_NEGATIVE, "batch_size": COUNT, "lr": POSITIVE, "lr_disc": POSITIVE, "pose_lr_scale": POSITIVE,

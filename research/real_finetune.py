@@ -31,7 +31,6 @@ import shutil
 import subprocess
 import sys
 import time
-import types
 from pathlib import Path
 
 import numpy as np
@@ -63,28 +62,28 @@ STEPS = 200
 # recipes: the mini preset plus the changes each tries (every one a Config field, so `train --config` runs it)
 # ------------------------------------------------------------------------------------------------------
 #: name -> (start from the miniature model?, train on raw colour frames too?, mix in rendered snippets?,
-#:          freeze the depth net's BN statistics (driver-only, see freeze_bn_statistics)?, --set overrides)
+#:          --set overrides; ``train.frozen_bn=depth`` keeps the depth net's batch-norm statistics fixed)
 RECIPES = {
-    "finetune_depth_lr_1/100": (True, False, False, False,
+    "finetune_depth_lr_1/100": (True, False, False,
                                 ["train.lr=2e-6", "train.pose_lr_scale=100", "train.lr_decay_every_fraction=0"]),
-    "finetune_lr2e-4": (True, False, False, False, ["train.lr=2e-4", "train.lr_decay_every_fraction=0"]),
-    "finetune_depth_lr_1/100_bn_frozen": (True, False, False, True,
+    "finetune_lr2e-4": (True, False, False, ["train.lr=2e-4", "train.lr_decay_every_fraction=0"]),
+    "finetune_depth_lr_1/100_bn_frozen": (True, False, False,
                                           ["train.lr=2e-6", "train.pose_lr_scale=100",
-                                           "train.lr_decay_every_fraction=0"]),
-    "finetune_lr2e-4_mixed": (True, False, True, False, ["train.lr=2e-4", "train.lr_decay_every_fraction=0"]),
-    "scratch": (False, False, False, False, []),
+                                           "train.lr_decay_every_fraction=0", "train.frozen_bn=depth"]),
+    "finetune_lr2e-4_mixed": (True, False, True, ["train.lr=2e-4", "train.lr_decay_every_fraction=0"]),
+    "scratch": (False, False, False, []),
 }
 #: the recipe and budget of the committed real model (chosen from the sweep)
 CHOSEN = "finetune_depth_lr_1/100_bn_frozen"
 COMMIT_STEPS = 400
-#: the recipe of data/configs/real_finetune.json: the chosen one without the driver-only batch-norm freeze
-CONFIG_RECIPE = "finetune_depth_lr_1/100"
+#: the recipe of data/configs/real_finetune.json: the chosen one
+CONFIG_RECIPE = CHOSEN
 
 
 def recipe_config(name: str, seed: int = 0, steps: int = STEPS, threads: int = 1) -> Config:
     """``Config.preset("mini")`` plus the recipe's overrides (no data root: the caller sets it)."""
     cfg = Config.preset("mini")
-    cfg.apply_overrides(RECIPES[name][4])
+    cfg.apply_overrides(RECIPES[name][3])
     cfg.train.seed, cfg.train.max_steps, cfg.train.threads = seed, steps, threads
     cfg.train.val_every = 0           # held-out measures are computed here, not by the trainer
     cfg.train.ckpt_every = steps
@@ -300,19 +299,6 @@ class MixedSnippets(torch.utils.data.ConcatDataset):
                 d.set_epoch(epoch)
 
 
-def freeze_bn_statistics(net: torch.nn.Module) -> int:
-    """Keep every batch-norm layer of ``net`` in eval mode (running statistics fixed, weights still trained)
-    even when the trainer calls ``net.train()``. Returns how many layers. An experiment of this driver,
-    not a library option: the recipe that uses it is reported, not committed."""
-    count = 0
-    for m in net.modules():
-        if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
-            m.train = types.MethodType(lambda self, mode=True: torch.nn.Module.train(self, False), m)
-            m.eval()
-            count += 1
-    return count
-
-
 def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, steps: int = STEPS,
                  init: Path = MINI_CKPT):
     """Train one recipe; returns ``(trainer, seconds)``."""
@@ -322,7 +308,7 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     from ganvo_lite.training import Trainer
     from ganvo_lite.training.data import build_train_set
 
-    from_mini, with_raw, mixed, bn_frozen, _ = RECIPES[name]
+    from_mini, with_raw, mixed, _ = RECIPES[name]
     cfg = recipe_config(name, seed, steps)
     configure_torch(cfg.train.threads, flush_denormal=True)
     d = cfg.data
@@ -343,8 +329,6 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     trainer = Trainer(cfg, run_dir, train_set=train_set, val_sets={}, quiet=True, models=models)
     if from_mini:
         trainer.init_from(init)
-    if bn_frozen:
-        freeze_bn_statistics(trainer.models["depth"])
     t0 = time.perf_counter()
     trainer.fit()
     return trainer, time.perf_counter() - t0
@@ -414,7 +398,7 @@ def write_configs() -> list[Path]:
     CONFIGS.mkdir(parents=True, exist_ok=True)
     out = []
     for fname, recipe in (("real_finetune.json", CONFIG_RECIPE), ("real_scratch.json", "scratch")):
-        cfg = recipe_config(recipe, seed=0, steps=STEPS, threads=1)
+        cfg = recipe_config(recipe, seed=0, steps=COMMIT_STEPS if recipe == CHOSEN else STEPS, threads=1)
         cfg.data.cache_frames = True
         path = CONFIGS / fname
         path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")

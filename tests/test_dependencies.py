@@ -78,9 +78,10 @@ def with_dependencies(names: set[str]) -> set[str]:
 
 
 def first_party(root: Path) -> set[str]:
-    """Module names that are files of the repository itself (the package, test modules imported by tests)."""
+    """Module names that are files of the repository itself (the package, test modules imported by tests, the
+    docs' and research tools that tests put on the path)."""
     names = {"ganvo_lite"}
-    for folder in (root, root / "tests"):
+    for folder in (root, root / "tests", root / "docs", root / "research"):
         names.update(p.stem for p in folder.glob("*.py"))
     return names
 

@@ -463,7 +463,7 @@ def test_kitti_odometry_grey_layout_is_found_and_read_as_camera_0(tmp_path):
     # no --split: the default sequences 00-08 that the root holds (here only 07), as with a one-sequence sample
     s = prep.prepare_kitti_odometry(root, out, progress=False)
     assert s.written == ["07"] and s.train_snippets == len(KEPT) - 2
-    assert prep.read_manifest(out)["camera"] == {"07": 0}
+    assert prep.read_prepared_manifest(out)["camera"] == {"07": 0}
     np.testing.assert_allclose(prep.read_cam(out / "07" / "cam.txt"), K_128x416, rtol=1e-7, atol=1e-6)  # P0's K
     # frames: the grey resize (cv2 directly, INTER_AREA when shrinking) in all three channels
     got = cv2.imread(str(out / "07" / "000000.png"), cv2.IMREAD_UNCHANGED)
@@ -485,7 +485,7 @@ def test_kitti_odometry_camera_choice_when_both_layouts_exist(tmp_path, capsys):
     args = ["prepare", "kitti-odometry", "--root", str(root), "--out", str(out), "--split", "05", "--quiet"]
     assert main(args) == 0                                      # automatic: the colour camera first
     np.testing.assert_allclose(prep.read_cam(out / "05" / "cam.txt"), K_P2_128x416, rtol=1e-7, atol=1e-6)
-    assert prep.read_manifest(out)["camera"] == {"05": 2}
+    assert prep.read_prepared_manifest(out)["camera"] == {"05": 2}
     img = cv2.imread(str(out / "05" / "000000.png"))
     assert not np.array_equal(img[..., 0], img[..., 1])        # colour
     assert main(args + ["--camera", "0"]) == 0                  # switching camera redoes the folder

@@ -112,7 +112,7 @@ def test_prepare_the_grey_download_unchanged_command(tmp_path, capsys):
     assert main(["prepare", "kitti-odometry", "--root", str(ROOT), "--out", str(out), "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "frames written: 157, static frames removed: 3" in text and "snippet centres: train 155" in text
-    assert prep.read_manifest(out)["camera"] == {"07": 0}
+    assert prep.read_prepared_manifest(out)["camera"] == {"07": 0}
     K = prep.read_cam(out / "07" / "cam.txt")
     # P0 of 07: fx = fy = 707.0912, cx = 601.8873, cy = 183.1104 at 1226x370 -> 416x128 (hand-computed scales)
     np.testing.assert_allclose(K, [[707.0912 * 416 / 1226, 0, 601.8873 * 416 / 1226],

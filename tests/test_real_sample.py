@@ -62,7 +62,7 @@ def test_prepare_the_committed_real_frames(tmp_path):
     out = tmp_path / "o07"
     assert main(["prepare", "kitti-odometry", "--root", str(ODOM), "--out", str(out), "--height", str(H),
                  "--width", str(W), "--quiet"]) == 0
-    manifest = prep.read_manifest(out)
+    manifest = prep.read_prepared_manifest(out)
     assert manifest["camera"] == {"07": 0} and manifest["size"] == [H, W]
     done = json.loads((out / "07" / ".done.json").read_text())
     assert done["frames"][0] == "000003" and len(done["frames"]) == 157   # the car stands still over 0-2

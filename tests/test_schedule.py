@@ -97,3 +97,40 @@ def test_keep_every_writes_step_checkpoints(tmp_path, mini_root):
     assert kept == ["checkpoint_0000002.pt", "checkpoint_0000004.pt"]
     assert load_checkpoint(tmp_path / kept[0])["step"] == 2
     assert load_checkpoint(tmp_path / "checkpoint.pt")["step"] == 5
+
+
+def test_frozen_bn_keeps_that_nets_statistics_and_trains_its_weights(tmp_path, mini_root):
+    """``train.frozen_bn=depth``: after training steps the depth net's BN running statistics are exactly the
+    starting ones while its weights moved; the pose net's statistics moved (it is not frozen)."""
+    from torch.nn.modules.batchnorm import _BatchNorm
+
+    from ganvo_lite.training import Trainer
+    from ganvo_lite.training.data import build_train_set
+
+    from test_training import tiny_config
+
+    cfg = tiny_config(mini_root)
+    cfg.apply_overrides(["train.frozen_bn=depth"])
+    assert cfg.train.frozen_bn == ("depth",)
+    trainer = Trainer(cfg, tmp_path, train_set=build_train_set(cfg), val_sets={}, quiet=True)
+
+    def stats(net):
+        return [torch.cat([m.running_mean, m.running_var]).clone() for m in net.modules() if isinstance(m, _BatchNorm)]
+
+    def weights(net):
+        return [p.detach().clone() for p in net.parameters()]
+
+    d_stats, p_stats, d_w = stats(trainer.models["depth"]), stats(trainer.models["pose"]), weights(trainer.models["depth"])
+    trainer.fit(max_steps=3)
+    assert all(torch.equal(a, b) for a, b in zip(d_stats, stats(trainer.models["depth"])))
+    assert any(not torch.equal(a, b) for a, b in zip(d_w, weights(trainer.models["depth"])))
+    assert any(not torch.equal(a, b) for a, b in zip(p_stats, stats(trainer.models["pose"])))
+    bn = [m for m in trainer.models["depth"].modules() if isinstance(m, _BatchNorm)]
+    assert bn and not any(m.training for m in bn) and trainer.models["depth"].training
+
+
+def test_frozen_bn_names_are_checked():
+    from ganvo_lite.config import ConfigError
+
+    with pytest.raises(ConfigError, match="train.frozen_bn"):
+        Config.preset("mini").apply_overrides(["train.frozen_bn=encoder"])

@@ -1,7 +1,8 @@
 """The machinery every preparer shares: options, the run summary, one source sequence ("unit") turned into
 one output folder, the train/val lists and the manifest.
 
-A preparer (:mod:`.kitti_raw`, :mod:`.kitti_odometry`, :mod:`.cityscapes`) only finds its sequences and
+A preparer (:mod:`~ganvo_lite.prepare.kitti_raw`, :mod:`~ganvo_lite.prepare.kitti_odometry`,
+:mod:`~ganvo_lite.prepare.cityscapes`) only finds its sequences and
 describes each as a :class:`Unit`; :class:`PrepareRun` does the rest::
 
     run = PrepareRun.start("kitti-odometry", root, out, options, ODOMETRY_LAYOUT)

@@ -10,10 +10,11 @@ from __future__ import annotations
 from .checkpoint import (CHECKPOINT_FORMAT, export_checkpoint, load_checkpoint, load_models, rng_state, save_checkpoint,
                          set_rng_state)
 from .loop import CHECKPOINT_NAME, DepthCollapseError, ResumableSampler, Trainer, init_distributed, select_device
-from .step import Optimisers, forward_snippet, make_optimisers, reconstructed_targets, split_snippet, train_step
+from .step import (Optimisers, forward_snippet, make_optimisers, reconstructed_targets, set_train_mode, split_snippet,
+                   train_step)
 
 __all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_NAME", "save_checkpoint", "load_checkpoint", "load_models", "export_checkpoint",
            "rng_state",
            "set_rng_state", "Trainer", "DepthCollapseError", "ResumableSampler", "init_distributed",
            "select_device", "Optimisers", "make_optimisers", "forward_snippet", "reconstructed_targets",
-           "split_snippet", "train_step"]
+           "set_train_mode", "split_snippet", "train_step"]

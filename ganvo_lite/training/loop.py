@@ -47,7 +47,7 @@ from ..fileio import atomic_write
 from ..models import build_models
 from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, load_weights, rng_state, save_checkpoint, set_rng_state
 from .data import build_train_set, build_val_sets
-from .step import make_optimisers, train_step
+from .step import make_optimisers, set_train_mode, train_step
 from .validation import validate as validate_models
 
 __all__ = ["Trainer", "DepthCollapseError", "ResumableSampler", "select_device", "init_distributed",
@@ -288,8 +288,7 @@ class Trainer:
         if self.rank != 0 or not self.val_sets:
             return {}
         metrics = validate_models(self.models, self.val_sets, self.cfg, self.device)
-        for m in self.models.values():
-            m.train()
+        set_train_mode(self.models, self.cfg.train)
         return metrics
 
     # ---------------------------------------------------------------- loop

@@ -116,6 +116,18 @@ def _set_lr(opt: torch.optim.Optimizer | None, lr: float) -> None:
             group["lr"] = lr * group.get("lr_scale", 1.0)
 
 
+def set_train_mode(models: dict, train_cfg) -> None:
+    """Put every network in training mode, except the batch-norm layers of the networks named in
+    ``train_cfg.frozen_bn`` (:class:`ganvo_lite.config.TrainConfig`): those stay in eval mode, so they
+    normalise with their running statistics and do not update them (their weights still train)."""
+    for name, net in models.items():
+        net.train()
+        if name in train_cfg.frozen_bn:
+            for module in net.modules():
+                if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                    module.eval()
+
+
 def split_snippet(imgs: torch.Tensor):
     """``(B,N,3,H,W)`` -> target ``(B,3,H,W)`` (centre frame) and the sources in temporal order."""
     if imgs.ndim != 5 or imgs.shape[2] != 3:
@@ -298,8 +310,7 @@ def train_step(models: dict, opts: Optimisers, batch: dict, cfg: Config, beta_es
     lr_gen, lr_disc = learning_rates(cfg, step)
     _set_lr(opts.gen, lr_gen)
     _set_lr(opts.disc, lr_disc)
-    for m in models.values():
-        m.train()
+    set_train_mode(models, tc)
     out = forward_snippet(models, batch, cfg, tc.amp)
     log = {"l_g": out["l_g"]}
     # --- D update (eq. 4, D maximises V): real target vs detached reconstruction ---
