@@ -191,6 +191,38 @@ def _refinement_table(res: dict) -> str:
     return _md(["model", "poses", "5-frame ATE 09 / 10", "yaw corr", "worst drift %", "t_err %", "r_err deg/100 m"], rows)
 
 
+def _range(values: list[float], digits: int) -> str:
+    """``min..max`` of the seeds' values (one value as it is)."""
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    if not vals:
+        return ""
+    lo, hi = min(vals), max(vals)
+    return _f(lo, digits) if len(vals) == 1 else f"{_f(lo, digits)}..{_f(hi, digits)}"
+
+
+def _real_table(res: dict) -> str:
+    """Each real-frame recipe of ``real_finetune.json`` (min..max over its seeds) and the committed real model:
+    held-out 07 frames (yaw correlation, 5-frame ATE / straight prior, worst drift, L_g on grey 07 and colour
+    raw frames), and the trained-on frames."""
+    groups: dict[tuple[str, int], list[dict]] = {}
+    for run in res["runs"]:
+        groups.setdefault((run["recipe"], run["steps"]), []).append(run)
+    rows = []
+    for (recipe, steps), runs in sorted(groups.items(), key=lambda kv: (kv[0][1] > 0, kv[0][1], kv[0][0])):
+        seeds = [r["seed"] for r in runs if r["seed"] is not None]
+        rows.append([f"`{recipe}`", str(steps), _seeds(seeds) if seeds else "-",
+                     *(_range([r[k] for r in runs], d) for k, d in (
+                         ("yaw_corr_heldout", 2), ("ate_ratio_heldout", 2), ("heading_drift_pct_heldout", 0),
+                         ("l_g_heldout", 3), ("l_g_raw_heldout", 3), ("yaw_corr_train", 2), ("ate_ratio_train", 2)))])
+    c = res["committed"]
+    rows.append([f"**committed** `{c['recipe']}`", str(c["steps"]), str(c["seed"]),
+                 *(_f(c[k], d) for k, d in (("yaw_corr_heldout", 2), ("ate_ratio_heldout", 2),
+                                           ("heading_drift_pct_heldout", 0), ("l_g_heldout", 3),
+                                           ("l_g_raw_heldout", 3), ("yaw_corr_train", 2), ("ate_ratio_train", 2)))])
+    return _md(["recipe", "steps", "seeds", "held-out yaw corr", "ATE / prior", "drift %", "L_g grey", "L_g colour",
+                "trained-on yaw corr", "ATE / prior"], rows)
+
+
 def _minsec(seconds) -> str:
     return "" if seconds is None else f"{int(seconds) // 60} min {int(seconds) % 60:02d} s"
 
@@ -253,6 +285,7 @@ TABLES = {
     "checkpoint": ("committed_model", _checkpoint_table),
     "ablation": ("ablation", _ablation_table),
     "refinement": ("pose_refinement", _refinement_table),
+    "real": ("real_finetune", _real_table),
     "suite": ("benchmarks", _suite_table),
     "bench": ("benchmarks", _bench_table),
     "bench_earlier": ("benchmarks", _bench_earlier_table),
