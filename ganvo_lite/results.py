@@ -223,6 +223,24 @@ def _real_table(res: dict) -> str:
                 "trained-on yaw corr", "ATE / prior"], rows)
 
 
+def _curves_table(res: dict) -> str:
+    """The kept checkpoints of the long runs (``learning_curves.json``) and the 4000-step schedule comparison:
+    depth, and the pose measures per route 09 / 10."""
+    def row(name, step, r):
+        p = lambda k, d: _pair(r["09"][k], r["10"][k], d)  # noqa: E731
+        return [name, str(step), _f(r["abs_rel"], 3), _f(r["a1"], 3), p("ate_over_prior", 2), p("yaw_corr", 2),
+                p("worst_drift_pct", 0), p("t_err", 1), p("r_err", 1)]
+    rows = []
+    for name, entry in {**res["runs"], **res.get("reference_runs", {})}.items():
+        settings = entry.get("settings", {})
+        label = f"`{name}`" + (f" ({settings.get('lr_schedule', 'step')}, {settings.get('max_steps')} steps)"
+                               if settings else " (step decay, 4000 steps)")
+        for step in sorted(entry["steps"], key=int):
+            rows.append(row(label, step, entry["steps"][step]))
+    return _md(["run", "step", "abs_rel", "a1", "ATE / prior 09 / 10", "yaw corr", "worst drift %", "t_err %",
+                "r_err deg/100 m"], rows)
+
+
 def _minsec(seconds) -> str:
     return "" if seconds is None else f"{int(seconds) // 60} min {int(seconds) % 60:02d} s"
 
@@ -286,6 +304,7 @@ TABLES = {
     "ablation": ("ablation", _ablation_table),
     "refinement": ("pose_refinement", _refinement_table),
     "real": ("real_finetune", _real_table),
+    "curves": ("learning_curves", _curves_table),
     "suite": ("benchmarks", _suite_table),
     "bench": ("benchmarks", _bench_table),
     "bench_earlier": ("benchmarks", _bench_earlier_table),
