@@ -71,10 +71,10 @@ def main(argv=None) -> int:
     if args.what == "bench":
         data["bench"].insert(0, json.loads(args.report.read_text()))
     elif args.what == "docs":
-        import sphinx
+        from importlib.metadata import version   # the installed Sphinx's version, without importing Sphinx
 
         data.setdefault("docs_build", []).insert(0, {"date": args.date, "machine": args.machine, "wall_s": args.wall_s,
-                                                     "cpu_s": args.cpu_s, "sphinx": sphinx.__version__})
+                                                     "cpu_s": args.cpu_s, "sphinx": version("sphinx")})
     else:
         run = {"date": args.date, "machine": args.machine, "command": args.command, "total_s": args.total_s}
         run.update(parse_pytest_log(args.log.read_text()))

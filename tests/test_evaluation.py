@@ -434,7 +434,7 @@ def test_evaluate_depth_keeps_float64_when_no_resize_is_needed():
     assert r["abs_rel"] == pytest.approx(0.63, abs=1e-14)
 
 
-# ----------------------------------------------------------------------------- yaw measures (issue 11)
+# ----------------------------------------------------------------------------- yaw measures
 def drive(yaws_deg, step=1.0, pitch_deg=None):
     """Camera-to-world poses of a car driving ``step`` m forward then turning by yaw_k about camera y."""
     P = [np.eye(4)]

@@ -1,4 +1,4 @@
-"""The GAN settings of issue 12 (LossConfig): beta rules, warm-up, D variants; one tiny training step each.
+"""The GAN settings of LossConfig: beta rules, warm-up, D variants; one tiny training step each.
 
 Tiny inputs (batch 2, 3-frame snippets of 32x64 random images, the mini networks) so every step is cheap;
 what a variant must do is checked against an independent statement (D's weights, the loss with changed

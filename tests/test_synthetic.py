@@ -240,7 +240,7 @@ def test_progress_bar_goes_to_stderr(tmp_path, capsys, monkeypatch):
 
 
 # ------------------------------------------------------------------------------------------------
-# the harder variant (issue 12.4): each switch, on tiny drives
+# the harder variant: each switch, on tiny drives
 # ------------------------------------------------------------------------------------------------
 HARD_DRIVE = mini.DriveSpec("2011_09_30", 93, "test", 12, "09")
 
