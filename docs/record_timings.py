@@ -1,7 +1,7 @@
 """Record run times into data/results/benchmarks.json and regenerate docs/benchmarks.md (never edit by hand).
 
     python -m ganvo_lite bench --json b.json && python docs/record_timings.py bench b.json
-    (pytest tests --durations=15 && ATEN_CPU_CAPABILITY=default pytest notebooks) 2>&1 | tee suite.log
+    (pytest -n 2 tests --durations=15 && ATEN_CPU_CAPABILITY=default pytest -n 2 notebooks) 2>&1 | tee suite.log
     python docs/record_timings.py suite suite.log --machine "2-core course machine, quiet" [--total-s 530]
     python docs/record_timings.py docs --wall-s 60 --cpu-s 47 --machine "2-core course machine, quiet"
 
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     s = sub.add_parser("suite", help="add a test-suite run from pytest's output")
     s.add_argument("log", type=Path)
     s.add_argument("--machine", required=True, help="where it ran, and how busy the machine was")
-    s.add_argument("--command", default="pytest tests && ATEN_CPU_CAPABILITY=default pytest notebooks")
+    s.add_argument("--command", default="pytest -n 2 tests && ATEN_CPU_CAPABILITY=default pytest -n 2 notebooks")
     s.add_argument("--total-s", type=float, default=None, help="the whole command's wall time, if measured")
     s.add_argument("--date", default=datetime.date.today().isoformat())
     d = sub.add_parser("docs", help="add a clean docs build's wall and CPU time")

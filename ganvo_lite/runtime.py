@@ -2,6 +2,10 @@
 
 :func:`configure_torch` sets torch's CPU thread count and flush-denormal mode: ``train`` and ``demo``
 call it with the config's ``train.threads``; tests and notebooks call it themselves when they want it.
+The environment variable ``GANVO_MAX_THREADS`` caps that thread count, for running several jobs side by side
+on one machine (two trainings, or the parallel test run, which sets it to each worker's share of the CPUs):
+torch's threads spin while they wait for each other, so two 2-thread jobs on 2 cores run far slower than two
+1-thread jobs.
 :func:`tune_cpu_allocator` fixes glibc's malloc thresholds; only ``bench`` applies it (below).
 
 CPU tensors of a few MB are allocated with glibc's ``malloc``. By default glibc gives freed memory at
@@ -39,6 +43,8 @@ def configure_torch(threads: int = 0, flush_denormal: bool = True) -> None:
 
     Args:
         threads: torch intra-op CPU threads (``torch.set_num_threads``); 0 leaves torch's default.
+            ``GANVO_MAX_THREADS`` (a positive integer), when set, caps it: ``threads`` above the cap, and
+            0, give the cap.
         flush_denormal: flush subnormal floats (|x| < 1.2e-38) to zero. They appear e.g. in Adam's second
             moments of D's tiny gradients and run ~10x slower on x86 CPUs: measured 2.0 s -> 0.21 s per
             mini GAN step on 2 cores. It changes no result that matters, so the CLI always applies it.
@@ -47,10 +53,31 @@ def configure_torch(threads: int = 0, flush_denormal: bool = True) -> None:
 
     if threads < 0:
         raise ConfigError(f"threads: {threads} is out of range; use a value >= 0 (0 = torch's default)")
+    cap = max_threads()
+    if cap is not None:
+        threads = cap if threads == 0 else min(threads, cap)
     if threads > 0:
         torch.set_num_threads(threads)
     if flush_denormal:
         torch.set_flush_denormal(True)
+
+
+def max_threads() -> int | None:
+    """The thread cap from ``GANVO_MAX_THREADS``, or None when it is unset or empty.
+
+    Raises:
+        ConfigError: the value is not a positive integer.
+    """
+    raw = os.environ.get("GANVO_MAX_THREADS", "").strip()
+    if not raw:
+        return None
+    try:
+        cap = int(raw)
+    except ValueError:
+        cap = 0
+    if cap < 1:
+        raise ConfigError(f"GANVO_MAX_THREADS: {raw!r} is not a positive integer; unset it or give e.g. 1")
+    return cap
 
 
 def tune_cpu_allocator() -> bool:

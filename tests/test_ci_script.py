@@ -2,7 +2,7 @@
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-TEST_COMMAND = "pip install -r environment.txt && pytest tests && ATEN_CPU_CAPABILITY=default pytest notebooks"
+TEST_COMMAND = "pip install -r environment.txt && pytest -n 2 tests && ATEN_CPU_CAPABILITY=default pytest -n 2 notebooks"
 
 
 def test_ci_runs_the_readme_command_in_a_new_venv():

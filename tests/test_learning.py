@@ -1,8 +1,10 @@
 """The mini preset learns depth and ego-motion: trained from scratch on the miniature dataset, evaluated on
 the held-out sequences (test drives 09/10, never seen in training).
 
-Budget: a fixed number of steps on TWO torch threads (deterministic on a given CPU and thread count), about
-2 minutes on an idle 2-core machine (one thread took ~3 minutes; the suite's 10-minute budget needed the minute).
+Budget: a fixed number of steps on two torch threads (deterministic on a given CPU and thread count), about
+2 minutes on an idle 2-core machine. In the README's parallel test run (``pytest -n 2``: two workers, each
+capped at one thread by ``GANVO_MAX_THREADS``) it runs on ONE thread, about 3 minutes beside the other worker's
+tests: then it is the committed checkpoint's run ("train" below). Both thread counts are in the table.
 
 What this preset reaches is a distribution, not a number: training is chaotic, so a different seed, thread
 count or floating-point rounding anywhere lands elsewhere. Measured with this preset on the miniature dataset
@@ -77,7 +79,7 @@ HEADING_DRIFT_MAX = 40.0  #: worst heading drift, % of the route's turning, wors
 def test_mini_preset_learns_depth_and_pose(tmp_path, mini_root):
     cfg = Config.preset("mini")
     cfg.data.root = str(mini_root)
-    cfg.train.threads = 2          # pinned: see the module docstring
+    cfg.train.threads = 2          # pinned (1 under GANVO_MAX_THREADS=1): see the module docstring
     cfg.train.val_every = 0        # validate once, at the end of fit()
     cfg.train.ckpt_every = STEPS
     configure_torch(cfg.train.threads)   # as `train` does: the Trainer sets no process-wide state

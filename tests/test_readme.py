@@ -21,7 +21,7 @@ RESULTS = json.loads((REPO_ROOT / "data" / "results" / "committed_model.json").r
 
 def test_readme_is_short_and_keeps_the_two_commands_exact():
     assert len(README.splitlines()) <= 200
-    assert "pip install -r environment.txt && pytest tests && ATEN_CPU_CAPABILITY=default pytest notebooks" in README
+    assert "pip install -r environment.txt && pytest -n 2 tests && ATEN_CPU_CAPABILITY=default pytest -n 2 notebooks" in README
     assert "pip install -r environment.txt && python -m ganvo_lite demo\n" in README
 
 

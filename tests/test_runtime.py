@@ -70,3 +70,31 @@ def test_only_bench_tunes_malloc(monkeypatch, tmp_path):
     monkeypatch.setattr(runtime, "tune_cpu_allocator", lambda: calls.append(1) or True)
     assert main(["train", "--out", str(tmp_path), "--resume"]) == 1   # fails after parsing: no checkpoint
     assert calls == []
+
+
+def test_max_threads_caps_the_thread_count(monkeypatch):
+    """``GANVO_MAX_THREADS`` caps configure_torch's threads (several jobs side by side on one machine)."""
+    import pytest
+    import torch
+
+    from ganvo_lite.errors import ConfigError
+    from ganvo_lite.runtime import configure_torch, max_threads
+
+    before = torch.get_num_threads()
+    try:
+        monkeypatch.setenv("GANVO_MAX_THREADS", "1")
+        configure_torch(threads=2)
+        assert torch.get_num_threads() == 1
+        configure_torch(threads=0)          # torch's default would be every core: the cap instead
+        assert torch.get_num_threads() == 1
+        monkeypatch.setenv("GANVO_MAX_THREADS", "3")
+        configure_torch(threads=2)          # below the cap: as asked
+        assert torch.get_num_threads() == 2
+        monkeypatch.delenv("GANVO_MAX_THREADS")
+        assert max_threads() is None
+        for bad in ("0", "-2", "two"):
+            monkeypatch.setenv("GANVO_MAX_THREADS", bad)
+            with pytest.raises(ConfigError, match="GANVO_MAX_THREADS"):
+                configure_torch(threads=2)
+    finally:
+        torch.set_num_threads(before)
