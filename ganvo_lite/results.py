@@ -260,6 +260,16 @@ def _suite_table(res: dict) -> str:
     return out
 
 
+def _suite_line(res: dict) -> str:
+    """One sentence for the README: the newest run of the whole CI script (``total_s``), where it ran."""
+    runs = [r for r in res.get("suite", []) if r.get("total_s")]
+    if not runs:
+        return "*No timed run of `.ci/run` recorded yet ([benchmarks](docs/benchmarks.md)).*"
+    r = runs[0]
+    return (f"The newest timed run of `.ci/run` (a fresh venv, this command, the docs build) took "
+            f"{_minsec(r['total_s'])} on {r['machine'].split(',')[0]} ({r['date']}; [benchmarks](docs/benchmarks.md)).")
+
+
 def _bench_table(res: dict) -> str:
     """The newest ``bench --json`` report of ``benchmarks.json``: when, where, under what load, every row."""
     reports = res.get("bench", [])
@@ -306,6 +316,7 @@ TABLES = {
     "real": ("real_finetune", _real_table),
     "curves": ("learning_curves", _curves_table),
     "suite": ("benchmarks", _suite_table),
+    "suite_line": ("benchmarks", _suite_line),
     "bench": ("benchmarks", _bench_table),
     "bench_earlier": ("benchmarks", _bench_earlier_table),
     "docs_build": ("benchmarks", _docs_build_table),
