@@ -52,6 +52,23 @@ def test_summary_hand_case():
     assert "o/depth.png" in text and "o/metrics.json" in text
 
 
+REF = {  # a hand-made committed_model.json: ATE 0.02 against a straight prior of 0.04 (0.50x), 0.03 / 0.04 (0.75x)
+    "model": {"checkpoint": "data/checkpoints/ganvo_mini.pt", "steps": 20000},
+    "depth": {"ours": {"abs_rel": 0.1234, "a1": 0.8766}},
+    "pose": {r: {"ate": ate, "baselines": {"straight": {"ate": 0.04}}, "yaw_corr": yc, "heading_drift_pct": dr,
+                 "t_err": te} for r, ate, yc, dr, te in (("09", 0.02, 0.981, 3.4, 7.94), ("10", 0.03, 0.975, 4.6, 9.0))},
+}
+
+
+def test_summary_puts_the_committed_model_beside_the_run():
+    text = summary(OURS, BASE, "trained 1000 of 1000 steps in 124 s", [Path("o/metrics.json")], reference=REF)
+    lines = text.splitlines()
+    assert len(lines) <= 12 and max(map(len, lines)) <= 110, lines
+    assert "committed model (data/checkpoints/ganvo_mini.pt, 20000 steps): abs_rel 0.123, a1 0.877" in text
+    assert "5-frame ATE 0.50x / 0.75x the prior, yaw correlation 0.98 / 0.97, drift 3 % / 5 %, t_err 7.9 % / 9.0 %" in text
+    assert "committed model" not in summary(OURS, BASE, "t", [Path("o/metrics.json")])
+
+
 def test_summary_of_a_run_that_is_not_a_result_has_no_numbers():
     text = summary(OURS, BASE, "trained 12 of 600 steps in 3 s", [Path("o/metrics.json")], not_a_result="too short")
     assert "NOT A RESULT: too short" in text

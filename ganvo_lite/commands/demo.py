@@ -7,7 +7,8 @@
 3. evaluates on the held-out sequences and prints a short summary (:func:`summary`: depth abs_rel and a1
    against a constant median-scaled depth; per route the 5-frame ATE against the straight constant-speed
    prior, the yaw correlation, the worst heading drift and the devkit's t_err / r_err; the training time;
-   where the files are). ``--verbose`` adds the full table (:func:`results_table`) of every measure that
+   the committed model's numbers beside them (from ``data/results/committed_model.json``: what a longer run
+   buys); where the files are). ``--verbose`` adds the full table (:func:`results_table`) of every measure that
    :func:`ganvo_lite.training.validation.validate` returns, without those that are undefined or
    meaningless here (:func:`printable`); ``metrics.json`` keeps them all;
 4. writes ``depth.png`` (image / predicted / ground-truth depth), ``trajectory.png`` (sequence 09 top
@@ -95,10 +96,40 @@ def _routes(ours: dict) -> list[str]:
     return [k[len("ate_"):] for k in ours if k.startswith("ate_") and not k.startswith("ate_direct")]
 
 
+def committed_reference() -> dict | None:
+    """The committed model's held-out numbers, as measured by ``evaluate --task all``
+    (``data/results/committed_model.json``), or None where that file is not there (an installed copy)."""
+    from .. import results
+
+    try:
+        return results.load("committed_model")
+    except FileNotFoundError:
+        return None
+
+
+def reference_line(ref: dict) -> str:
+    """Two lines with the committed model's numbers, in the summary's own terms (``ref``: the
+    ``committed_model.json`` dict): what a longer (or the same) training reached, beside this run's."""
+    pose = [ref["pose"][r] for r in ("09", "10") if r in ref.get("pose", {})]
+
+    def both(fmt, get, unit="") -> str:
+        return " / ".join(format(get(p), fmt) + unit for p in pose)
+
+    d, m = ref["depth"]["ours"], ref["model"]
+    line = f"committed model ({m['checkpoint']}, {m['steps']} steps): abs_rel {d['abs_rel']:.3f}, a1 {d['a1']:.3f}"
+    if pose:
+        line += (f"\n       5-frame ATE {both('.2f', lambda p: p['ate'] / p['baselines']['straight']['ate'], 'x')} "
+                 f"the prior, yaw correlation {both('.2f', lambda p: p['yaw_corr'])}, drift "
+                 f"{both('.0f', lambda p: p['heading_drift_pct'], ' %')}, t_err {both('.1f', lambda p: p['t_err'], ' %')}")
+    return line
+
+
 def summary(ours: dict, base: dict, trained: str, files: list[Path], not_a_result: str | None = None,
-            depth_frames: int | None = None) -> str:
+            depth_frames: int | None = None, reference: dict | None = None) -> str:
     """The demo's closing lines (at most about 10): depth and pose against the baselines, per route
-    ``a / b``; measures that :func:`printable` leaves out are not used."""
+    ``a / b``; measures that :func:`printable` leaves out are not used. ``reference`` (a
+    ``committed_model.json`` dict, see :func:`committed_reference`) adds the committed model's numbers
+    beside this run's, so a learner sees what more training buys."""
     shown, _ = printable(ours)
     routes = _routes(ours)
     lines = [f"held-out miniature data, routes {' / '.join(routes) or '-'} ({trained})"]
@@ -130,6 +161,8 @@ def summary(ours: dict, base: dict, trained: str, files: list[Path], not_a_resul
         t_err, r_err = per_route("t_err", ".1f", unit=" %"), per_route("r_err", ".1f")
         if t_err and r_err:
             lines.append(f"       t_err {t_err}, r_err {r_err} deg/100 m (KITTI devkit, 100..800 m, one scale)")
+    if reference is not None:
+        lines.append(reference_line(reference))
     pictures = [str(p) for p in files if p.suffix == ".png"]
     data = [str(p) for p in files if p.suffix != ".png"]
     lines.append("pictures: " + ", ".join(pictures))
@@ -295,5 +328,7 @@ def run(args: argparse.Namespace) -> int:
         print(results_table(shown, base, not_a_result))
         print()
     depth_frames = len(val_sets["depth"]["images"]) if val_sets.get("depth") else None
-    print(summary(ours, base, trained, [*figures, out / "metrics.json"], not_a_result, depth_frames))
+    # beside a training run, the committed model's numbers; not beside the committed model itself
+    reference = committed_reference() if args.checkpoint is None else None
+    print(summary(ours, base, trained, [*figures, out / "metrics.json"], not_a_result, depth_frames, reference))
     return 0
