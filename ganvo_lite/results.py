@@ -204,13 +204,18 @@ def _real_table(res: dict) -> str:
     """Each real-frame recipe of ``real_finetune.json`` (min..max over its seeds) and the committed real model:
     held-out 07 frames (yaw correlation, 5-frame ATE / straight prior, worst drift, L_g on grey 07 and colour
     raw frames), and the trained-on frames."""
-    groups: dict[tuple[str, int], list[dict]] = {}
+    # rows without "init" started from the committed miniature model; a start other than that one (e.g. a
+    # kept checkpoint of a longer miniature run) is a group of its own, named after the recipe
+    default = "data/checkpoints/ganvo_mini.pt"
+    groups: dict[tuple[str, int, str], list[dict]] = {}
     for run in res["runs"]:
-        groups.setdefault((run["recipe"], run["steps"]), []).append(run)
+        groups.setdefault((run["recipe"], run["steps"], run.get("init") or default), []).append(run)
     rows = []
-    for (recipe, steps), runs in sorted(groups.items(), key=lambda kv: (kv[0][1] > 0, kv[0][1], kv[0][0])):
+    for (recipe, steps, init), runs in sorted(groups.items(),
+                                              key=lambda kv: (kv[0][2] != default, kv[0][1] > 0, kv[0][1], kv[0][0])):
         seeds = [r["seed"] for r in runs if r["seed"] is not None]
-        rows.append([f"`{recipe}`", str(steps), _seeds(seeds) if seeds else "-",
+        name = f"`{recipe}`" + ("" if init == default else f" from `{init}`")
+        rows.append([name, str(steps), _seeds(seeds) if seeds else "-",
                      *(_range([r[k] for r in runs], d) for k, d in (
                          ("yaw_corr_heldout", 2), ("ate_ratio_heldout", 2), ("heading_drift_pct_heldout", 0),
                          ("l_g_heldout", 3), ("l_g_raw_heldout", 3), ("yaw_corr_train", 2), ("ate_ratio_train", 2)))])

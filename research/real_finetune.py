@@ -50,6 +50,7 @@ RAW_DRIVE = ("2011_09_26", "9001")                # the placeholder drive number
 SAMPLE_SIZE = (64, 208)                           # (H, W): the mini preset's network size
 MINI_CKPT = REPO / "data" / "checkpoints" / "ganvo_mini.pt"
 REAL_CKPT = REPO / "data" / "checkpoints" / "ganvo_mini_real.pt"
+MINI_NAME = "data/checkpoints/ganvo_mini.pt"      # how rows name the committed miniature model as their start
 RESULTS = REPO / "data" / "results" / "real_finetune.json"
 CONFIGS = REPO / "data" / "configs"
 TRAIN_FRAMES = range(0, 120)                      # 07 frames trained on
@@ -63,6 +64,8 @@ STEPS = 200
 # ------------------------------------------------------------------------------------------------------
 #: name -> (start from the miniature model?, train on raw colour frames too?, mix in rendered snippets?,
 #:          --set overrides; ``train.frozen_bn=depth`` keeps the depth net's batch-norm statistics fixed)
+#: depth lr 2e-6, pose lr 100x that (2e-4), constant, the depth net's batch-norm statistics fixed
+_BN_FROZEN = ["train.lr=2e-6", "train.pose_lr_scale=100", "train.lr_decay_every_fraction=0", "train.frozen_bn=depth"]
 RECIPES = {
     "finetune_depth_lr_1/100": (True, False, False,
                                 ["train.lr=2e-6", "train.pose_lr_scale=100", "train.lr_decay_every_fraction=0"]),
@@ -71,19 +74,38 @@ RECIPES = {
                                           ["train.lr=2e-6", "train.pose_lr_scale=100",
                                            "train.lr_decay_every_fraction=0", "train.frozen_bn=depth"]),
     "finetune_lr2e-4_mixed": (True, False, True, ["train.lr=2e-4", "train.lr_decay_every_fraction=0"]),
+    # the same recipe with the pose lr 4x lower (5e-5)
+    "finetune_depth_lr_1/400_pose_lr_5e-5_bn_frozen": (True, False, False,
+                                                      ["train.lr=2e-6", "train.pose_lr_scale=25",
+                                                       "train.lr_decay_every_fraction=0", "train.frozen_bn=depth"]),
+    # + the raw colour frames 0-69 (no poses: self-supervision of one more drive, in colour)
+    "finetune_depth_lr_1/100_bn_frozen_raw": (True, True, False, _BN_FROZEN),
+    "finetune_depth_lr_1/100_bn_frozen_raw_cosine": (True, True, False, _BN_FROZEN + ["train.lr_schedule=cosine"]),
+    # + as many rendered miniature snippets as real ones in the same shuffled stream
+    "finetune_depth_lr_1/100_bn_frozen_mixed": (True, False, True, _BN_FROZEN),
+    "finetune_depth_lr_1/100_bn_frozen_mixed_cosine": (True, False, True,
+                                                       _BN_FROZEN + ["train.lr_schedule=cosine"]),
     "scratch": (False, False, False, []),
 }
+#: recipes whose result is the mean of the weights of the last K kept checkpoints (kept every KEEP_EVERY steps)
+#: instead of the last step's: with a constant pose lr of 2e-4 on ~115 real snippets the held-out measures of
+#: the last step swing from one 50-step checkpoint to the next (seed 1: yaw correlation 0.38-0.94 between
+#: steps 300 and 600), so which step a run ends on decides as much as the recipe
+AVERAGED = {f"finetune_depth_lr_1/100_bn_frozen{v}_avg8": 8 for v in ("", "_raw", "_mixed")}
+for _name in AVERAGED:
+    RECIPES[_name] = RECIPES[_name[:-len("_avg8")]]
+KEEP_EVERY = 50
 #: the recipe and budget of the committed real model (chosen from the sweep)
-CHOSEN = "finetune_depth_lr_1/100_bn_frozen"
-COMMIT_STEPS = 400
+CHOSEN = "finetune_depth_lr_1/100_bn_frozen_mixed_avg8"
+COMMIT_STEPS = 600
 #: the recipe of data/configs/real_finetune.json: the chosen one
 CONFIG_RECIPE = CHOSEN
 
 
-def recipe_config(name: str, seed: int = 0, steps: int = STEPS, threads: int = 1) -> Config:
-    """``Config.preset("mini")`` plus the recipe's overrides (no data root: the caller sets it)."""
+def recipe_config(name: str, seed: int = 0, steps: int = STEPS, threads: int = 1, extra=()) -> Config:
+    """``Config.preset("mini")`` plus the recipe's overrides and ``extra`` ones (no data root: the caller sets it)."""
     cfg = Config.preset("mini")
-    cfg.apply_overrides(RECIPES[name][3])
+    cfg.apply_overrides(list(RECIPES[name][3]) + list(extra))
     cfg.train.seed, cfg.train.max_steps, cfg.train.threads = seed, steps, threads
     cfg.train.val_every = 0           # held-out measures are computed here, not by the trainer
     cfg.train.ckpt_every = steps
@@ -300,7 +322,7 @@ class MixedSnippets(torch.utils.data.ConcatDataset):
 
 
 def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, steps: int = STEPS,
-                 init: Path = MINI_CKPT):
+                 init: Path = MINI_CKPT, extra=()):
     """Train one recipe; returns ``(trainer, seconds)``."""
     from ganvo_lite.data.prepared import PreparedSnippetDataset
     from ganvo_lite.models import build_models
@@ -309,7 +331,7 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     from ganvo_lite.training.data import build_train_set
 
     from_mini, with_raw, mixed, _ = RECIPES[name]
-    cfg = recipe_config(name, seed, steps)
+    cfg = recipe_config(name, seed, steps, extra=extra)
     configure_torch(cfg.train.threads, flush_denormal=True)
     d = cfg.data
     common = dict(snippet_length=d.snippet_length, augment=d.augment, hflip=d.hflip, max_scale=d.max_scale,
@@ -326,12 +348,44 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     if run_dir.exists():
         shutil.rmtree(run_dir)
     models = build_models(cfg)
+    if name in AVERAGED:
+        cfg.train.keep_every = KEEP_EVERY
     trainer = Trainer(cfg, run_dir, train_set=train_set, val_sets={}, quiet=True, models=models)
     if from_mini:
         trainer.init_from(init)
     t0 = time.perf_counter()
     trainer.fit()
+    if name in AVERAGED:
+        kept = sorted(run_dir.glob("checkpoint_0*.pt"))[-AVERAGED[name]:]
+        average_checkpoints(kept, run_dir / "checkpoint_avg.pt")
+        from ganvo_lite.training.checkpoint import load_checkpoint
+
+        state = load_checkpoint(run_dir / "checkpoint_avg.pt")
+        for key, net in trainer.models.items():
+            net.load_state_dict(state["models"][key])
     return trainer, time.perf_counter() - t0
+
+
+def result_checkpoint(name: str, run_dir: Path) -> Path:
+    """The file that holds a finished run's result: the averaged weights for :data:`AVERAGED` recipes."""
+    return run_dir / ("checkpoint_avg.pt" if name in AVERAGED else "checkpoint.pt")
+
+
+def average_checkpoints(paths: list[Path], dst: Path) -> Path:
+    """Write ``dst``: the last of ``paths`` (a training checkpoint) with every network's floating-point
+    weights and batch-norm statistics replaced by their mean over ``paths`` (integer buffers, the batch
+    counters, are the last one's). The optimiser state is the last checkpoint's and does not belong to the
+    mean: the file is for measuring and exporting, not for resuming."""
+    from ganvo_lite.training.checkpoint import load_checkpoint, save_checkpoint
+
+    states = [load_checkpoint(p) for p in paths]
+    out = states[-1]
+    for net, sd in out["models"].items():
+        for k, v in sd.items():
+            if v.is_floating_point():
+                sd[k] = torch.stack([s["models"][net][k].float() for s in states]).mean(0).to(v.dtype)
+    out["averaged_from"] = [p.name for p in paths]
+    return save_checkpoint(dst, out)
 
 
 def load_results() -> dict:
@@ -348,6 +402,8 @@ def save_results(results: dict) -> None:
 def describe() -> dict:
     return {
         "how": "python research/real_finetune.py sweep (mini preset + each recipe's overrides, 1 torch thread, "
+               "600-step rows: checkpoints kept every 50 steps, held-out measures of each in heldout_every_50_steps; "
+               "'_avg8' = the mean of the weights kept at steps 250-600 of the same run; "
                "batch 4, 64x208; trained on KITTI odometry 07 frames 0-119 of data/real/ (+ raw colour frames "
                "0-69 where a recipe says so; + as many rendered miniature snippets for 'mixed'); measured on 07 frames "
                "120-159 (held out) and 0-119 (trained on); L_g in eval mode without augmentation; "
@@ -357,37 +413,56 @@ def describe() -> dict:
         "raw_train_frames": [RAW_TRAIN_FRAMES.start, RAW_TRAIN_FRAMES.stop - 1],
         "raw_heldout_frames": [RAW_HELDOUT_FRAMES.start, RAW_HELDOUT_FRAMES.stop - 1],
         "recipes": {k: {"from_miniature_model": v[0], "raw_frames": v[1], "rendered_mixed_in": v[2],
-                        "depth_bn_statistics_frozen": v[3], "set": v[4]} for k, v in RECIPES.items()},
+                        "depth_bn_statistics_frozen": any(o.startswith("train.frozen_bn=") and "depth" in o
+                                                          for o in v[3]),
+                        "set": v[3], "mean_of_last_kept": AVERAGED.get(k, 0),
+                        "kept_every": KEEP_EVERY if k in AVERAGED else 0} for k, v in RECIPES.items()},
     }
 
 
-def sweep(recipes, seeds, steps: int, work: Path) -> None:
+def start_name(init: Path) -> str:
+    """How a row names its starting point: the path relative to the repository when inside it (the committed
+    miniature model), else ``<run folder>/<file>`` (e.g. a kept checkpoint of a longer miniature run)."""
+    init = Path(init).resolve()
+    try:
+        return str(init.relative_to(REPO))
+    except ValueError:
+        return f"{init.parent.name}/{init.name}"
+
+
+def sweep(recipes, seeds, steps: int, work: Path, init: Path = MINI_CKPT) -> None:
+    """Every recipe x seed from ``init`` (fine-tunes; ``scratch`` ignores it); the rows name the start
+    (``init``) and the miniature-only row of that start is measured as well."""
     from ganvo_lite.training import load_models
 
     torch.set_num_threads(1)  # one core (the training runs set the same through configure_torch)
     prep = prepare_real(work)
     real = real_sequence()
     images = picture_images()
-    models, cfg = load_models(MINI_CKPT, "cpu")
+    start = start_name(init)
+    models, cfg = load_models(init, "cpu")
     reference = {k: inference.predict_depth(models["depth"], v) for k, v in images.items()}
-    base = {"recipe": "miniature_only", "seed": None, "steps": 0,
+    base = {"recipe": "miniature_only", "seed": None, "steps": 0, "init": start,
             **measure(models, cfg, prep, real, reference, images)}
-    save_depth_strip(work / "pictures" / "miniature_only.png", models["depth"], images)
+    save_depth_strip(work / "pictures" / f"miniature_only_{Path(start).stem}.png", models["depth"], images)
     results = load_results()
     results.update(describe())
-    results["runs"] = [r for r in results["runs"] if r["recipe"] != "miniature_only"] + [base]
+    results["runs"] = [r for r in results["runs"]
+                       if not (r["recipe"] == "miniature_only" and r.get("init", MINI_NAME) == start)] + [base]
     save_results(results)
     print(json.dumps(base))
     for seed in seeds:
         for name in recipes:
-            tag = f"{name.replace('/', '_')}_s{seed}_{steps}"
-            trainer, secs = train_recipe(name, seed, prep, work / "runs" / tag, steps)
-            row = {"recipe": name, "seed": seed, "steps": steps, "seconds": round(secs, 1),
+            tag = f"{name.replace('/', '_')}_s{seed}_{steps}_{Path(start).stem}"
+            trainer, secs = train_recipe(name, seed, prep, work / "runs" / tag, steps, init=init)
+            row = {"recipe": name, "seed": seed, "steps": steps, "init": start if RECIPES[name][0] else None,
+                   "seconds": round(secs, 1),
                    **measure(trainer.models, trainer.cfg, prep, real, reference, images)}
             save_depth_strip(work / "pictures" / f"{tag}.png", trainer.models["depth"], images)
             results = load_results()  # another sweep (other seeds) may write the same file
             results["runs"] = [r for r in results["runs"]
-                               if not (r["recipe"] == name and r["seed"] == seed and r["steps"] == steps)] + [row]
+                               if not (r["recipe"] == name and r["seed"] == seed and r["steps"] == steps
+                                       and r.get("init", MINI_NAME) == row["init"])] + [row]
             save_results(results)
             print(json.dumps(row), flush=True)
 
@@ -400,6 +475,8 @@ def write_configs() -> list[Path]:
     for fname, recipe in (("real_finetune.json", CONFIG_RECIPE), ("real_scratch.json", "scratch")):
         cfg = recipe_config(recipe, seed=0, steps=COMMIT_STEPS if recipe == CHOSEN else STEPS, threads=1)
         cfg.data.cache_frames = True
+        if recipe in AVERAGED:  # the kept checkpoints whose mean is the result (averaged by this script)
+            cfg.train.keep_every = KEEP_EVERY
         path = CONFIGS / fname
         path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
         out.append(path)
@@ -416,9 +493,9 @@ def commit(work: Path, steps: int = COMMIT_STEPS, from_run: Path | None = None) 
     prep = prepare_real(work)
     if from_run is None:
         trainer, _ = train_recipe(CHOSEN, 0, prep, work / "runs" / "commit", steps)
-        src = trainer.checkpoint_path
+        src = result_checkpoint(CHOSEN, work / "runs" / "commit")
     else:
-        src = Path(from_run) / "checkpoint.pt"
+        src = result_checkpoint(CHOSEN, Path(from_run))
     export_checkpoint(src, REAL_CKPT)
     models, cfg = load_models(REAL_CKPT, "cpu")  # the float16 export, as users load it
     images = picture_images()
@@ -426,7 +503,9 @@ def commit(work: Path, steps: int = COMMIT_STEPS, from_run: Path | None = None) 
     reference = {k: inference.predict_depth(mini["depth"], v) for k, v in images.items()}
     row = {"recipe": CHOSEN, "seed": 0, "steps": steps, "file": str(REAL_CKPT.relative_to(REPO)),
            "how": f"python research/real_finetune.py commit (recipe {CHOSEN!r}, seed 0, {steps} steps, from "
-                  f"{MINI_CKPT.relative_to(REPO)}), exported float16; measured from the exported file",
+                  f"{MINI_CKPT.relative_to(REPO)}"
+                  + (f"; the mean of the weights kept at the last {AVERAGED[CHOSEN]} multiples of {KEEP_EVERY} steps"
+                     if CHOSEN in AVERAGED else "") + "), exported float16; measured from the exported file",
            **measure(models, cfg, prep, None, reference, images)}
     results = load_results()
     results["committed"] = row
