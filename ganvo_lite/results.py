@@ -38,7 +38,8 @@ __all__ = ["RESULTS_DIR", "GENERATED_FILES", "TABLES", "load", "table", "render_
 #: where the measured JSON files live
 RESULTS_DIR = REPO_ROOT / "data" / "results"
 #: Markdown files with generated regions (relative to the repository root)
-GENERATED_FILES = ("README.md", "data/checkpoints/README.md", "docs/results.md", "docs/benchmarks.md")
+GENERATED_FILES = ("README.md", "data/checkpoints/README.md", "data/real/README.md", "docs/results.md",
+                   "docs/benchmarks.md")
 
 _REGION = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
 SEQUENCES = ("09", "10")
@@ -228,6 +229,40 @@ def _real_table(res: dict) -> str:
                 "trained-on yaw corr", "ATE / prior"], rows)
 
 
+def _real_short_table(res: dict) -> str:
+    """The README's cut of :func:`_real_table`: the miniature-only model, the committed recipe over its
+    seeds, and the committed real model (the full table is in docs/results.md)."""
+    c = res["committed"]
+    keep = {"runs": [r for r in res["runs"] if r.get("init") in (None, "data/checkpoints/ganvo_mini.pt") and (
+        r["recipe"] == "miniature_only" or (r["recipe"] == c["recipe"] and r["steps"] == c["steps"]))],
+        "committed": c}
+    return _real_table(keep)
+
+
+def _real_committed_table(res: dict) -> str:
+    """The committed real model beside the miniature-only model and the other seeds of its recipe
+    (``real_finetune.json``), on the held-out and the trained-on 07 frames (data/real/README.md)."""
+    c = res["committed"]
+    default = "data/checkpoints/ganvo_mini.pt"
+    mini = next(r for r in res["runs"] if r["recipe"] == "miniature_only" and r.get("init") in (None, default))
+    seeds = [r for r in res["runs"] if r["recipe"] == c["recipe"] and r["steps"] == c["steps"]
+             and r.get("init") in (None, default)]
+
+    def row(name, r, split, rng=False):
+        cells = [("yaw_corr", 2), ("ate_ratio", 2), ("heading_drift_pct", 0), ("l_g", 3)]
+        vals = [_range([x[f"{k}_{split}"] for x in r], d) if rng else _f(r[f"{k}_{split}"], d) for k, d in cells]
+        colour = (_range([x["l_g_raw_heldout"] for x in r], 3) if rng else _f(r["l_g_raw_heldout"], 3)) \
+            if split == "heldout" else ""
+        return [name, *vals, colour]
+
+    rows = [row("held out, miniature only (`ganvo_mini.pt`)", mini, "heldout"),
+            row("held out, **`ganvo_mini_real.pt`**", c, "heldout"),
+            row(f"held out, its recipe, seeds {_seeds(sorted(r['seed'] for r in seeds))}", seeds, "heldout", rng=True),
+            row("trained-on frames 0-119, miniature only", mini, "train"),
+            row("trained-on frames 0-119, `ganvo_mini_real.pt`", c, "train")]
+    return _md(["", "yaw corr", "5-frame ATE / prior", "worst heading drift %", "L_g grey", "L_g colour"], rows)
+
+
 def _curves_table(res: dict) -> str:
     """The kept checkpoints of the long runs (``learning_curves.json``) and the 4000-step schedule comparison:
     depth, and the pose measures per route 09 / 10."""
@@ -319,6 +354,8 @@ TABLES = {
     "ablation": ("ablation", _ablation_table),
     "refinement": ("pose_refinement", _refinement_table),
     "real": ("real_finetune", _real_table),
+    "real_short": ("real_finetune", _real_short_table),
+    "real_committed": ("real_finetune", _real_committed_table),
     "curves": ("learning_curves", _curves_table),
     "suite": ("benchmarks", _suite_table),
     "suite_line": ("benchmarks", _suite_line),
