@@ -451,6 +451,11 @@ class TrainConfig(ConfigSection):
     val_every: int = 2000            # steps between validations on the held-out sequences (0 = never)
     ckpt_every: int = 1000           # steps between checkpoints (always one at the end as well)
     keep_every: int = 0              # also keep a copy checkpoint_<step>.pt every this many steps (learning curves; 0 = none)
+    # > 0: after training, `train` writes checkpoint_avg.pt, the mean of the weights of the last this many kept
+    # copies (needs keep_every). Fine-tuning on a few real frames, the held-out pose swung from one kept
+    # checkpoint to the next (yaw correlation 0.94 / 0.59 / 0.38 at steps 300 / 400 / 550); the mean of the
+    # last 8 met the targets on every seed tried
+    average_last: int = 0
     device: str = "auto"             # "auto" (cuda if available, else cpu), "cpu", "cuda", "cuda:1", ...
     amp: Literal["none", "bf16", "fp16"] = "none"  # mixed precision: "none", "bf16" (autocast) or "fp16" (autocast + GradScaler)
     num_workers: int = 0             # DataLoader worker processes (0 = load in the training process; exact resume)
@@ -471,12 +476,16 @@ class TrainConfig(ConfigSection):
         "lr_decay_every": NON_NEGATIVE, "lr_decay_every_fraction": SHARE, "lr_decay": Range(0, 1, lo_open=True),
         "lr_final_ratio": SHARE, "adam_beta1": MOMENTUM, "adam_beta2": MOMENTUM, "weight_decay": NON_NEGATIVE,
         "grad_clip": NON_NEGATIVE, "max_steps": COUNT, "max_minutes": NON_NEGATIVE, "log_every": COUNT,
-        "val_every": NON_NEGATIVE, "ckpt_every": COUNT, "keep_every": NON_NEGATIVE, "num_workers": NON_NEGATIVE,
+        "val_every": NON_NEGATIVE, "ckpt_every": COUNT, "keep_every": NON_NEGATIVE, "average_last": NON_NEGATIVE,
+        "num_workers": NON_NEGATIVE,
         "threads": NON_NEGATIVE, "collapse_spread": NON_NEGATIVE, "collapse_warmup": NON_NEGATIVE,
         "collapse_patience": COUNT,
     }
     def check_together(self) -> None:
         check_device("train.device", self.device)
+        if self.average_last > 0 and self.keep_every == 0:
+            raise ConfigError(f"train.average_last: {self.average_last} needs kept checkpoints to average; set "
+                              "train.keep_every too (e.g. 50)")
 
 
 @dataclass
@@ -502,6 +511,10 @@ class DataConfig(ConfigSection):
     # is not told the focal length, so the zoom also blurs how many pixels a degree of yaw moves; yet without it
     # (0) the mini preset did worse (seeds 0-3: ATE 0.0368 against 0.0340, yaw correlation 0.88 against 0.92)
     max_scale: float = 0.15
+    # a second training root whose snippets are mixed into the same shuffled stream, as many as the first
+    # root has, evenly spread over its training list ("mini" = the miniature dataset; "" = none). Fine-tuning
+    # on ~120 real frames, pairing each real snippet with a rendered one kept the held-out pose from swinging
+    mix_root: str = ""
     cache_frames: bool = False        # keep decoded training frames in memory (mini: ~130 MB, 4x faster items)
     val_max_frames: int = 0           # cap on validation snippets per set (0 = all); keeps validation cheap
 

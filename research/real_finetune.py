@@ -312,13 +312,11 @@ def measure(models: dict, cfg: Config, prep: dict[str, Path], real=None, referen
 # ------------------------------------------------------------------------------------------------------
 # training
 # ------------------------------------------------------------------------------------------------------
-class MixedSnippets(torch.utils.data.ConcatDataset):
-    """Real and rendered snippets in one shuffled stream (the batches mix them); forwards ``set_epoch``."""
-
-    def set_epoch(self, epoch: int) -> None:
-        for d in self.datasets:
-            if hasattr(d, "set_epoch"):
-                d.set_epoch(epoch)
+def _without_mix(cfg: Config) -> Config:
+    """A copy of ``cfg`` that reads the miniature dataset alone (its root and mix root cleared)."""
+    out = copy.deepcopy(cfg)
+    out.data.root = out.data.mix_root = ""
+    return out
 
 
 def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, steps: int = STEPS,
@@ -328,7 +326,8 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     from ganvo_lite.models import build_models
     from ganvo_lite.runtime import configure_torch
     from ganvo_lite.training import Trainer
-    from ganvo_lite.training.data import build_train_set
+    from ganvo_lite.training.checkpoint import average_checkpoints
+    from ganvo_lite.training.data import MixedSnippets, build_train_set
 
     from_mini, with_raw, mixed, _ = RECIPES[name]
     cfg = recipe_config(name, seed, steps, extra=extra)
@@ -340,7 +339,7 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     if with_raw:
         parts.append(PreparedSnippetDataset(prep["raw"], prep["raw_train"], **common))
     if mixed:  # as many rendered snippets as real ones, drawn evenly from the miniature training list
-        rendered = build_train_set(copy.deepcopy(cfg))
+        rendered = build_train_set(_without_mix(cfg))
         n_real = sum(len(p) for p in parts)
         idx = np.linspace(0, len(rendered) - 1, n_real).round().astype(int).tolist()
         parts.append(torch.utils.data.Subset(rendered, idx))
@@ -369,23 +368,6 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
 def result_checkpoint(name: str, run_dir: Path) -> Path:
     """The file that holds a finished run's result: the averaged weights for :data:`AVERAGED` recipes."""
     return run_dir / ("checkpoint_avg.pt" if name in AVERAGED else "checkpoint.pt")
-
-
-def average_checkpoints(paths: list[Path], dst: Path) -> Path:
-    """Write ``dst``: the last of ``paths`` (a training checkpoint) with every network's floating-point
-    weights and batch-norm statistics replaced by their mean over ``paths`` (integer buffers, the batch
-    counters, are the last one's). The optimiser state is the last checkpoint's and does not belong to the
-    mean: the file is for measuring and exporting, not for resuming."""
-    from ganvo_lite.training.checkpoint import load_checkpoint, save_checkpoint
-
-    states = [load_checkpoint(p) for p in paths]
-    out = states[-1]
-    for net, sd in out["models"].items():
-        for k, v in sd.items():
-            if v.is_floating_point():
-                sd[k] = torch.stack([s["models"][net][k].float() for s in states]).mean(0).to(v.dtype)
-    out["averaged_from"] = [p.name for p in paths]
-    return save_checkpoint(dst, out)
 
 
 def load_results() -> dict:
@@ -475,8 +457,10 @@ def write_configs() -> list[Path]:
     for fname, recipe in (("real_finetune.json", CONFIG_RECIPE), ("real_scratch.json", "scratch")):
         cfg = recipe_config(recipe, seed=0, steps=COMMIT_STEPS if recipe == CHOSEN else STEPS, threads=1)
         cfg.data.cache_frames = True
-        if recipe in AVERAGED:  # the kept checkpoints whose mean is the result (averaged by this script)
-            cfg.train.keep_every = KEEP_EVERY
+        if recipe in AVERAGED:  # the mean of the last kept checkpoints is the result (train: checkpoint_avg.pt)
+            cfg.train.keep_every, cfg.train.average_last = KEEP_EVERY, AVERAGED[recipe]
+        if RECIPES[recipe][2]:  # rendered snippets mixed in: as many as the real ones
+            cfg.data.mix_root = "mini"
         path = CONFIGS / fname
         path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
         out.append(path)

@@ -32,7 +32,7 @@ from ..models import build_models
 
 CHECKPOINT_FORMAT = "ganvo_lite.checkpoint/1"
 
-__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "load_checkpoint", "load_models", "load_weights", "check_state_dict",
+__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "load_checkpoint", "average_checkpoints", "load_models", "load_weights", "check_state_dict",
            "export_checkpoint", "rng_state", "set_rng_state"]
 
 
@@ -60,6 +60,31 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise CheckpointError(path, f"not a ganvo_lite checkpoint (format {found!r}, expected {CHECKPOINT_FORMAT!r})")
     return state
+
+
+def average_checkpoints(paths, dst: str | os.PathLike) -> Path:
+    """Write ``dst`` (atomically): the last of ``paths`` (training checkpoints of one run) with every
+    network's floating-point weights and batch-norm statistics replaced by their mean over ``paths``.
+
+    Integer buffers (batch-norm batch counters) and the optimiser state are the last checkpoint's: the
+    file is for measuring and exporting (``export_checkpoint``), not for resuming. ``averaged_from`` lists
+    the files. Raises :class:`CheckpointError` when ``paths`` is empty or the networks differ.
+    """
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise CheckpointError(Path(dst), "no checkpoints to average")
+    states = [load_checkpoint(p) for p in paths]
+    out = states[-1]
+    for net, sd in out["models"].items():
+        for other, p in zip(states, paths):
+            if other["models"].get(net, {}).keys() != sd.keys():
+                raise CheckpointError(p, f"its {net} network differs from {paths[-1].name}'s; average checkpoints "
+                                         "of one run")
+        for k, v in sd.items():
+            if v.is_floating_point():
+                sd[k] = torch.stack([s["models"][net][k].float() for s in states]).mean(0).to(v.dtype)
+    out["averaged_from"] = [p.name for p in paths]
+    return save_checkpoint(dst, out)
 
 
 def _unreadable(path: Path, exc: Exception) -> str:

@@ -28,7 +28,8 @@ from ..data.dataset import SnippetDataset
 from ..data.prepared import PreparedSnippetDataset, is_prepared
 from ..mini import ensure_mini
 
-__all__ = ["data_root", "val_data_root", "CachedSnippetDataset", "build_train_set", "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
+__all__ = ["data_root", "val_data_root", "CachedSnippetDataset", "MixedSnippets", "build_train_set", "build_val_sets",
+           "build_depth_val_set", "build_pose_val_set"]
 
 
 def data_root(cfg: Config) -> Path:
@@ -71,15 +72,42 @@ class CachedSnippetDataset(SnippetDataset):
         return img
 
 
-def build_train_set(cfg: Config):
-    """The training snippets of ``cfg.data`` (see the module docstring)."""
-    root, d = data_root(cfg), cfg.data
+class MixedSnippets(torch.utils.data.ConcatDataset):
+    """Snippets of several datasets in one stream (a shuffled loader mixes them in every batch); forwards
+    ``set_epoch`` (the augmentation's per-epoch draws) to the parts that have it. A ``Subset`` part (the
+    mixed-in snippets of ``data.mix_root``) has none and keeps its first epoch's draws: that is the recipe
+    as it was measured (``research/real_finetune.py``), so the committed real model is what this gives."""
+
+    def set_epoch(self, epoch: int) -> None:
+        for d in self.datasets:
+            if hasattr(d, "set_epoch"):
+                d.set_epoch(epoch)
+
+
+def _train_snippets(root: Path, cfg: Config):
+    d = cfg.data
     common = dict(snippet_length=d.snippet_length, size=(d.height, d.width), augment=d.augment, hflip=d.hflip,
                   max_scale=d.max_scale, seed=cfg.train.seed, load_poses=False)
     if is_prepared(root):
         return PreparedSnippetDataset(root, "train", **common)
     klass = CachedSnippetDataset if d.cache_frames else SnippetDataset
     return klass.from_kitti_raw(root / "raw", root / d.train_split, load_depth=False, **common)
+
+
+def build_train_set(cfg: Config):
+    """The training snippets of ``cfg.data`` (see the module docstring); with ``data.mix_root``, as many
+    snippets of that root (evenly spread over its list) in the same stream (:class:`MixedSnippets`)."""
+    first = _train_snippets(data_root(cfg), cfg)
+    if not cfg.data.mix_root:
+        return first
+    mix = Path(ensure_mini()) if cfg.data.mix_root == "mini" else Path(cfg.data.mix_root)
+    second = _train_snippets(mix, cfg)
+    return MixedSnippets([first, torch.utils.data.Subset(second, _spread(len(second), len(first)))])
+
+
+def _spread(n: int, k: int) -> list[int]:
+    """``k`` indices evenly spread over ``range(n)`` (repeating some when ``k`` > ``n``)."""
+    return [round(i * (n - 1) / (k - 1)) if k > 1 else 0 for i in range(k)]
 
 
 def _subsample(n: int, cap: int) -> list[int]:
