@@ -6,9 +6,9 @@ Each explorer has two parts:
   the library (``geometry.inverse_warp``, ``losses.view_reconstruction_loss``, ``evaluation.align_trajectory``,
   ...) and draws the result with :mod:`ganvo_lite.viz`; these are tested as functions in
   ``tests/test_widgets.py``;
-- :func:`explorer`, which first shows the render function's figure at the controls' start values (the
-  static fallback: it stays in the saved notebook, so nbval and a code host show a useful figure without a
-  kernel), then the controls and a live figure that redraws when a control moves.
+- :func:`explorer`, which shows the controls and, below them, the render function's figure at the
+  controls' start values; a move redraws that same figure in place. The start figure stays in the saved
+  notebook, so nbval and a code host show a useful figure without a kernel.
 
 The explorers import ipywidgets only inside :func:`explorer` / :func:`live_training`, so the library works
 without it.
@@ -32,19 +32,24 @@ __all__ = ["explorer", "warp_error", "pose_warp_figure", "drive_frame_figure", "
            "WIDGET_TEXT"]
 
 #: the text a saved notebook shows in place of the controls when no kernel runs them
-WIDGET_TEXT = ("[interactive explorer: run this cell in Jupyter to get the controls; "
-               "the figure above is the explorer at its start values]")
+WIDGET_TEXT = "[explorer controls: run the cell in Jupyter to move them; the figure below is at the start values]"
 
 POSE_NAMES = ("tx", "ty", "tz", "rx", "ry", "rz")
 
 
-def explorer(render: Callable[..., Figure], controls: Mapping[str, object], text: str = WIDGET_TEXT) -> None:
-    """Show ``render(**start values)`` as a static figure, then the controls with a live redraw.
+def explorer(render: Callable[..., Figure], controls: Mapping[str, object], text: str = WIDGET_TEXT,
+             per_row: int = 3) -> None:
+    """Show the controls, then ``render(**start values)`` in one output that every move redraws in place.
+
+    The figure is displayed with a display id and a move replaces it (``DisplayHandle.update``), so a
+    learner sees one figure per explorer, never a stale copy; a saved notebook keeps the start figure
+    (readers without a kernel, nbval) and ``text`` where the controls are.
 
     Args:
         render: keyword arguments = the control names, returns a Figure.
         controls: name -> ipywidgets value widget (``FloatSlider``, ``Dropdown``, ...).
         text: what the saved notebook shows where the controls are (instead of a widget repr).
+        per_row: controls per row above the figure.
     Returns nothing (so a notebook cell ending with it shows no widget repr); the controls passed in stay
     live and can be observed or moved by the caller.
     """
@@ -54,20 +59,18 @@ def explorer(render: Callable[..., Figure], controls: Mapping[str, object], text
     def values():
         return {k: c.value for k, c in controls.items()}
 
-    display(render(**values()))                      # the static fallback, kept in the saved notebook
-    out = w.Output()
-
-    def redraw(_change=None):
-        with out:
-            out.clear_output(wait=True)
-            display(render(**values()))
-
-    for c in controls.values():
-        c.observe(redraw, names="value")
-    box = w.VBox([w.HBox(list(controls.values())[:3]), w.HBox(list(controls.values())[3:]), out])
+    widgets = list(controls.values())
+    box = w.VBox([w.HBox(widgets[i:i + per_row]) for i in range(0, len(widgets), per_row)])
     bundle = box._repr_mimebundle_()
     bundle["text/plain"] = text                       # a readable line instead of "VBox(children=..."
-    display(bundle, raw=True)
+    display(bundle, raw=True)                         # the controls, directly above their figure
+    handle = display(render(**values()), display_id=True)   # the start figure, kept in the saved notebook
+
+    def redraw(_change=None):
+        handle.update(render(**values()))             # the same output area: no second copy
+
+    for c in widgets:
+        c.observe(redraw, names="value")
 
 
 # ----------------------------------------------------------------------------- 00: drive scrubber
@@ -82,7 +85,7 @@ def drive_frame_figure(drive, index: int, max_depth: float = ev.DEPTH_CAP) -> Fi
     n = len(drive.frames)
     if not 0 <= index < n:
         raise ValueError(f"index must be in [0, {n}), got {index}")
-    fig = Figure(figsize=(12.5, 2.6), dpi=viz.FIG_DPI, layout="constrained")
+    fig = Figure(figsize=(10.0, 2.3), dpi=viz.FIG_DPI, layout="constrained")   # 1000 px: the notebook's width
     ax_img, ax_d, ax_t = fig.subplots(1, 3, width_ratios=[3.2, 3.8, 1.4])
     ax_img.imshow(read_png(drive.image_path(index)))
     ax_img.set_title(f"{drive.name}  frame {index}")
@@ -93,11 +96,10 @@ def drive_frame_figure(drive, index: int, max_depth: float = ev.DEPTH_CAP) -> Fi
         ax_d.text(0.5, 0.5, "no ground-truth depth for this frame", ha="center", va="center")
         ax_d.axis("off")
     xz = viz.trajectory_xz(drive.poses())
-    ax_t.plot(xz[:, 0], xz[:, 1], label="drive", **viz.TRAJECTORY_STYLE["ground truth"])
-    ax_t.plot(*xz[index], "o", color="tab:red", label="this frame")
+    ax_t.plot(xz[:, 0], xz[:, 1], **viz.TRAJECTORY_STYLE["ground truth"])
+    ax_t.plot(*xz[index], "o", color="tab:red")
     ax_t.set_aspect("equal", adjustable="datalim")
-    ax_t.set(xlabel="x [m]", ylabel="z [m]", title="top view")
-    ax_t.legend(loc="best", fontsize=8)
+    ax_t.set(xlabel="x [m]", ylabel="z [m]", title="top view (red: here)")   # no legend over the small panel
     return fig
 
 
@@ -110,41 +112,45 @@ def warp_error(src: torch.Tensor, tgt: torch.Tensor, depth: torch.Tensor, K: tor
         src, tgt: ``(1, 3, H, W)`` images; depth: ``(1, 1, H, W)`` metres of the target, 0 = no depth;
         K: ``(1, 3, 3)``; pose_vec: 6 numbers ``[tx, ty, tz, rx, ry, rz]`` of ``T_tgt_to_src`` (euler).
     Returns:
-        ``{"l1": float, "error": (H, W) with NaN where not counted, "warped": (1,3,H,W), "valid": (1,1,H,W)}``;
-        counted pixels are valid in the warp (:func:`ganvo_lite.geometry.inverse_warp`) and have depth.
+        ``{"l1": float, "error": (H, W) with NaN where not counted, "warped": (1,3,H,W), "valid": (1,1,H,W),
+        "out_of_view": float}``; counted pixels are valid in the warp (:func:`ganvo_lite.geometry.inverse_warp`)
+        and have depth; ``out_of_view`` is the share of the target's pixels that land outside the source.
     """
     T = geo.pose_vec_to_mat(torch.as_tensor(pose_vec, dtype=src.dtype).reshape(1, 6))
     warped, valid = geo.inverse_warp(src, depth, T, K)
     mask = (valid > 0) & (depth > 0)
     err = (warped - tgt).abs().mean(1, keepdim=True)
     l1 = err[mask].mean().item() if mask.any() else float("nan")
-    return {"l1": l1, "error": torch.where(mask, err, torch.nan)[0, 0].numpy(), "warped": warped, "valid": valid}
+    return {"l1": l1, "error": torch.where(mask, err, torch.nan)[0, 0].numpy(), "warped": warped, "valid": valid,
+            "out_of_view": 1.0 - float((valid > 0).float().mean())}
 
 
 def pose_warp_figure(src, tgt, depth, K, tx=0.0, ty=0.0, tz=0.0, rx=0.0, ry=0.0, rz=0.0,
                      vmax_error: float = 0.3) -> Figure:
-    """Render function of notebook 01's explorer: the warped source and its error map for one pose."""
+    """Render function of notebook 01's explorer: the warped source (black: out of view) and its error map."""
     res = warp_error(src, tgt, depth, K, [tx, ty, tz, rx, ry, rz])
-    fig = Figure(figsize=(11.0, 2.2), dpi=viz.FIG_DPI, layout="constrained")
+    fig = Figure(figsize=(10.0, 2.0), dpi=viz.FIG_DPI, layout="constrained")
     a0, a1 = fig.subplots(1, 2)
     a0.imshow((res["warped"] * res["valid"])[0].permute(1, 2, 0).clamp(0, 1).numpy())
-    a0.set_title("source warped into the target view")
+    a0.set_title(f"source warped into the target view ({res['out_of_view']:.0%} out of view)")
     a0.axis("off")
     viz.error_image(a1, res["error"], vmax=vmax_error, title=f"|error|, mean L1 {res['l1']:.3f}")
     return fig
 
 
 # ----------------------------------------------------------------------------- 02: tanh -> depth
-def tanh_depth_figure(t: torch.Tensor, min_depth: float = 0.1, max_depth: float = 100.0) -> Figure:
+def tanh_depth_figure(t: torch.Tensor, min_depth: float = 0.1, max_depth: float = 100.0,
+                      vmax: float | None = None) -> Figure:
     """G's tanh output ``t (1,1,H,W)`` mapped to depth by ``tanh_to_disparity`` / ``disparity_to_depth``.
 
     Left: the map ``t -> depth`` for this range (log scale) with the values of ``t`` present; right: the
-    depth map in metres.
+    depth map in metres, its colour bar from 0 to ``vmax`` (default: the map's largest depth; a fixed
+    ``vmax`` lets a change of the range show as a change of colour) and its median in the title.
     """
     if not 0 < min_depth < max_depth:
         raise ValueError(f"need 0 < min_depth < max_depth, got {min_depth}, {max_depth}")
     depth = disparity_to_depth(tanh_to_disparity(t, min_depth, max_depth), min_depth, max_depth)
-    fig = Figure(figsize=(11.0, 2.4), dpi=viz.FIG_DPI, layout="constrained")
+    fig = Figure(figsize=(10.0, 2.4), dpi=viz.FIG_DPI, layout="constrained")
     a0, a1 = fig.subplots(1, 2, width_ratios=[1, 2.4])
     grid = torch.linspace(-1, 1, 201, dtype=torch.float64)
     a0.semilogy(grid, disparity_to_depth(tanh_to_disparity(grid, min_depth, max_depth), min_depth, max_depth),
@@ -152,8 +158,9 @@ def tanh_depth_figure(t: torch.Tensor, min_depth: float = 0.1, max_depth: float 
     lo, hi = float(t.min()), float(t.max())
     a0.axvspan(lo, hi, color="tab:blue", alpha=0.25, label="t of this map")
     a0.set(xlabel="tanh output t", ylabel="depth [m]", title=f"range [{min_depth:g}, {max_depth:g}] m")
-    a0.legend(loc="upper right", fontsize=8)
-    viz.depth_image(a1, depth[0, 0], vmax=float(depth.max()), title="depth map")
+    a0.legend(loc="upper right", fontsize=9)
+    viz.depth_image(a1, depth[0, 0], vmax=float(depth.max()) if vmax is None else vmax,
+                    title=f"depth map: median {float(depth.median()):.2f} m")
     return fig
 
 
@@ -181,7 +188,7 @@ def pose_trajectory_figure(tx=0.0, ty=0.0, tz=1.0, rx=0.0, ry=0.0, rz=0.0, num_f
     if reference is None:  # only our own curve: relabel the single line
         ax = fig.axes[0]
         ax.get_lines()[0].set_label("integrated path")
-        ax.legend(loc="best", fontsize=8)
+        ax.legend(loc="best", fontsize=9)
     return fig
 
 
@@ -233,7 +240,7 @@ def loss_landscape_figure(target, sources, depth, K, T_tgt_to_src, axis: str = "
     ax.set(xlabel=f"offset added to {axis} [{'m' if axis.startswith('t') else 'rad'}]", ylabel="loss",
            title=f"loss along {axis}")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     return fig
 
 
@@ -243,17 +250,19 @@ def training_curves_figure(history: Sequence[Mapping], collapse_spread: float | 
     if len(history) == 0:
         raise ValueError("history is empty: train a few steps first")
     steps = [r["step"] for r in history]
-    fig = Figure(figsize=(11.0, 2.6), dpi=viz.FIG_DPI, layout="constrained")
+    fig = Figure(figsize=(10.0, 3.0), dpi=viz.FIG_DPI, layout="constrained")
     a0, a1, a2 = fig.subplots(1, 3)
+    # legends below the axes: L_g falls from the top left, where a legend inside would cover it
+    below = dict(loc="upper center", bbox_to_anchor=(0.5, -0.22), fontsize=9, ncols=2, frameon=False)
     a0.plot(steps, [r["l_g"] for r in history], label="L_g")
     if "l_adv" in history[-1]:
         a0.plot(steps, [r.get("l_adv", np.nan) * r.get("beta", np.nan) for r in history], label="beta * L_d (G)")
     a0.set(title="generator-side losses", xlabel="step")
-    a0.legend(fontsize=8)
+    a0.legend(**below)
     if "d_real" in history[-1]:
         a1.plot(steps, [r.get("d_real", np.nan) for r in history], label="D(real)")
         a1.plot(steps, [r.get("d_fake", np.nan) for r in history], label="D(reconstructed)")
-        a1.legend(fontsize=8)
+        a1.legend(**below)
     else:
         a1.text(0.5, 0.5, "GAN term off:\nno discriminator", ha="center", va="center", transform=a1.transAxes)
     a1.set(title="discriminator outputs", xlabel="step")
@@ -261,7 +270,7 @@ def training_curves_figure(history: Sequence[Mapping], collapse_spread: float | 
     if collapse_spread is not None:
         a2.axhline(collapse_spread, color="tab:red", ls="--", lw=1, label="collapse guard")
     a2.set(title="log-depth spread", xlabel="step")
-    a2.legend(fontsize=8)
+    a2.legend(**below)
     return fig
 
 

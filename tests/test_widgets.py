@@ -12,6 +12,7 @@ from ganvo_lite import evaluation as ev
 from ganvo_lite import geometry as geo
 from ganvo_lite import losses, viz
 from ganvo_lite import widgets as gw
+from ganvo_lite.models import disparity_to_depth, tanh_to_disparity
 
 
 def _scene(W=24, H=10, shift_px=2):
@@ -33,6 +34,7 @@ def test_warp_error_is_zero_at_the_true_pose_and_counts_only_valid_pixels():
     assert res["l1"] < 1e-10
     # the right-most `shift` columns have nothing to sample: NaN in the error map
     assert np.isnan(res["error"][:, -shift:]).all() and np.isfinite(res["error"][:, :-shift]).all()
+    assert res["out_of_view"] == pytest.approx(shift / src.shape[-1])      # those columns: out of view
     # a wrong pose: the error equals the hand-computed mean over the counted pixels
     wrong = gw.warp_error(src, tgt, depth, K, [0, 0, 0, 0, 0, 0])
     hand = (src - tgt).abs().mean(1)[0].numpy()
@@ -48,27 +50,64 @@ def test_pose_warp_figure_shows_the_error_with_a_colour_bar():
     assert any(ax.get_ylabel() == "|error|" for ax in fig.axes)  # the colour bar's label
 
 
-def test_explorer_shows_the_static_figure_then_readable_text(monkeypatch):
+def test_explorer_shows_the_controls_then_one_figure_that_a_move_replaces(monkeypatch):
     import IPython.display
     import ipywidgets as w
 
-    shown = []
-    monkeypatch.setattr(IPython.display, "display", lambda obj, raw=False: shown.append((obj, raw)))
+    shown, updates = [], []
+
+    class Handle:                                                          # stands in for a DisplayHandle
+        def update(self, obj):
+            updates.append(obj)
+
+    def fake_display(obj, raw=False, display_id=None):
+        shown.append((obj, raw, display_id))
+        return Handle() if display_id else None
+
+    monkeypatch.setattr(IPython.display, "display", fake_display)
     calls = []
 
-    def render(a):
-        calls.append(a)
+    def render(a, b):
+        calls.append((a, b))
         return Figure()
 
-    slider = w.FloatSlider(value=0.5, min=0, max=1)
-    assert gw.explorer(render, {"a": slider}) is None                     # nothing for a cell to print
-    assert calls == [0.5] and isinstance(shown[0][0], Figure)              # static fallback first
-    bundle, raw = shown[1]
-    assert raw and bundle["text/plain"] == gw.WIDGET_TEXT
+    sliders = {"a": w.FloatSlider(value=0.5, min=0, max=1), "b": w.IntSlider(value=2, min=0, max=5)}
+    assert gw.explorer(render, sliders) is None                           # nothing for a cell to print
+    (bundle, raw, _), (fig, _, display_id) = shown                         # exactly two outputs
+    assert raw and bundle["text/plain"] == gw.WIDGET_TEXT                  # controls first, readable text
     assert "application/vnd.jupyter.widget-view+json" in bundle
-    slider.value = 0.25                                                    # a move redraws
-    assert calls == [0.5, 0.25]
-    assert isinstance(shown[2][0], Figure)                                 # redrawn into the Output
+    assert isinstance(fig, Figure) and display_id is True and calls == [(0.5, 2)]   # the start figure below
+    sliders["a"].value = 0.25                                              # a move redraws in place ...
+    sliders["b"].value = 4
+    assert calls == [(0.5, 2), (0.25, 2), (0.25, 4)]
+    assert len(shown) == 2 and len(updates) == 2                           # ... with no new output
+    assert all(isinstance(f, Figure) for f in updates)
+    assert len(gw.WIDGET_TEXT) <= 110
+
+
+def test_explorer_updates_the_same_display_in_a_real_kernel_shell():
+    # through IPython's own display machinery: the move sends update_display_data for the start figure's id
+    from IPython.core.interactiveshell import InteractiveShell
+    import ipywidgets as w
+
+    shell = InteractiveShell.instance()
+    sent = []
+    pub = shell.display_pub
+    orig = pub.publish
+
+    def publish(data, metadata=None, source=None, *, transient=None, update=False, **kw):
+        sent.append(((transient or {}).get("display_id"), update))
+
+    pub.publish = publish
+    try:
+        slider = w.FloatSlider(value=0.5, min=0, max=1)
+        gw.explorer(lambda a: Figure(), {"a": slider})
+        slider.value = 0.75
+    finally:
+        pub.publish = orig
+    (controls_id, _), (fig_id, first_update), (moved_id, moved_update) = sent
+    assert fig_id is not None and not first_update
+    assert moved_id == fig_id and moved_update                              # the same output area, updated
 
 
 def test_constant_motion_trajectory_hand_cases():
@@ -116,6 +155,11 @@ def test_tanh_depth_figure_maps_the_ends_of_tanh_to_the_depth_range():
     curve = fig.axes[0].get_lines()[0].get_ydata()
     assert curve[0] == pytest.approx(50.0, rel=1e-6) and curve[-1] == pytest.approx(0.5, rel=1e-6)
     assert any(ax.get_ylabel() == "depth [m]" for ax in fig.axes[1:])     # colour bar in metres
+    # a fixed colour scale: the depth image's limits are (0, vmax), the title gives the median depth
+    fixed = gw.tanh_depth_figure(t, min_depth=0.5, max_depth=50.0, vmax=80.0)
+    assert fixed.axes[1].get_images()[0].get_clim()[1] == pytest.approx(80.0)
+    depth = disparity_to_depth(tanh_to_disparity(t, 0.5, 50.0), 0.5, 50.0)
+    assert fixed.axes[1].get_title() == f"depth map: median {float(depth.median()):.2f} m"
     with pytest.raises(ValueError, match="min_depth < max_depth"):
         gw.tanh_depth_figure(t, 5.0, 1.0)
 
