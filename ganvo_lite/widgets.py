@@ -88,7 +88,7 @@ def drive_frame_figure(drive, index: int, max_depth: float = ev.DEPTH_CAP) -> Fi
     fig = Figure(figsize=(10.0, 2.3), dpi=viz.FIG_DPI, layout="constrained")   # 1000 px: the notebook's width
     ax_img, ax_d, ax_t = fig.subplots(1, 3, width_ratios=[3.2, 3.8, 1.4])
     ax_img.imshow(read_png(drive.image_path(index)))
-    ax_img.set_title(f"{drive.name}  frame {index}")
+    ax_img.set_title(f"frame {index} of {n}")      # the drive's name is long: the cell prints it
     ax_img.axis("off")
     if drive.has_depth(index):
         viz.depth_image(ax_d, drive.depth(index), vmax=max_depth, title="ground-truth depth (white: none)")

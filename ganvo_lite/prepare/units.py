@@ -21,7 +21,7 @@ from typing import Callable, Iterable, Sequence
 
 import cv2
 import numpy as np
-from tqdm import tqdm
+from tqdm.auto import tqdm  # a notebook bar in Jupyter (not text lines on stderr), the text bar elsewhere
 
 from ..data.cityscapes import hood_rows_kept
 from ..data.dataset import resize_with_intrinsics
