@@ -114,7 +114,8 @@ def warp_error(src: torch.Tensor, tgt: torch.Tensor, depth: torch.Tensor, K: tor
     Returns:
         ``{"l1": float, "error": (H, W) with NaN where not counted, "warped": (1,3,H,W), "valid": (1,1,H,W),
         "out_of_view": float}``; counted pixels are valid in the warp (:func:`ganvo_lite.geometry.inverse_warp`)
-        and have depth; ``out_of_view`` is the share of the target's pixels that land outside the source.
+        and have depth; ``out_of_view`` is the share of the target's pixels that have depth and land outside the
+        source (pixels without depth, e.g. sky, are not counted as out of view).
     """
     T = geo.pose_vec_to_mat(torch.as_tensor(pose_vec, dtype=src.dtype).reshape(1, 6))
     warped, valid = geo.inverse_warp(src, depth, T, K)
@@ -122,7 +123,7 @@ def warp_error(src: torch.Tensor, tgt: torch.Tensor, depth: torch.Tensor, K: tor
     err = (warped - tgt).abs().mean(1, keepdim=True)
     l1 = err[mask].mean().item() if mask.any() else float("nan")
     return {"l1": l1, "error": torch.where(mask, err, torch.nan)[0, 0].numpy(), "warped": warped, "valid": valid,
-            "out_of_view": 1.0 - float((valid > 0).float().mean())}
+            "out_of_view": float(((valid == 0) & (depth > 0)).float().mean())}
 
 
 def pose_warp_figure(src, tgt, depth, K, tx=0.0, ty=0.0, tz=0.0, rx=0.0, ry=0.0, rz=0.0,
@@ -140,12 +141,13 @@ def pose_warp_figure(src, tgt, depth, K, tx=0.0, ty=0.0, tz=0.0, rx=0.0, ry=0.0,
 
 # ----------------------------------------------------------------------------- 02: tanh -> depth
 def tanh_depth_figure(t: torch.Tensor, min_depth: float = 0.1, max_depth: float = 100.0,
-                      vmax: float | None = None) -> Figure:
+                      log_range: tuple[float, float] | None = None) -> Figure:
     """G's tanh output ``t (1,1,H,W)`` mapped to depth by ``tanh_to_disparity`` / ``disparity_to_depth``.
 
     Left: the map ``t -> depth`` for this range (log scale) with the values of ``t`` present; right: the
-    depth map in metres, its colour bar from 0 to ``vmax`` (default: the map's largest depth; a fixed
-    ``vmax`` lets a change of the range show as a change of colour) and its median in the title.
+    depth map in metres with its median in the title; its colour bar runs from 0 to the map's largest depth,
+    or, with ``log_range=(lo, hi)``, on a fixed logarithmic scale from ``lo`` to ``hi`` metres, so that a change
+    of the range shows as a change of colour while the map's structure (depth ratios) stays readable.
     """
     if not 0 < min_depth < max_depth:
         raise ValueError(f"need 0 < min_depth < max_depth, got {min_depth}, {max_depth}")
@@ -159,8 +161,15 @@ def tanh_depth_figure(t: torch.Tensor, min_depth: float = 0.1, max_depth: float 
     a0.axvspan(lo, hi, color="tab:blue", alpha=0.25, label="t of this map")
     a0.set(xlabel="tanh output t", ylabel="depth [m]", title=f"range [{min_depth:g}, {max_depth:g}] m")
     a0.legend(loc="upper right", fontsize=9)
-    viz.depth_image(a1, depth[0, 0], vmax=float(depth.max()) if vmax is None else vmax,
-                    title=f"depth map: median {float(depth.median()):.2f} m")
+    title = f"depth map: median {float(depth.median()):.2f} m"
+    if log_range is None:
+        viz.depth_image(a1, depth[0, 0], vmax=float(depth.max()), title=title)
+    else:
+        from matplotlib.colors import LogNorm  # only for the fixed logarithmic scale
+
+        im = a1.imshow(depth[0, 0].numpy(), cmap=viz.DEPTH_CMAP, norm=LogNorm(*log_range), interpolation="nearest")
+        fig.colorbar(im, ax=a1, fraction=0.046, pad=0.02, label="depth [m] (log)")
+        a1.set(xticks=[], yticks=[], title=title)
     return fig
 
 

@@ -155,9 +155,9 @@ def test_tanh_depth_figure_maps_the_ends_of_tanh_to_the_depth_range():
     curve = fig.axes[0].get_lines()[0].get_ydata()
     assert curve[0] == pytest.approx(50.0, rel=1e-6) and curve[-1] == pytest.approx(0.5, rel=1e-6)
     assert any(ax.get_ylabel() == "depth [m]" for ax in fig.axes[1:])     # colour bar in metres
-    # a fixed colour scale: the depth image's limits are (0, vmax), the title gives the median depth
-    fixed = gw.tanh_depth_figure(t, min_depth=0.5, max_depth=50.0, vmax=80.0)
-    assert fixed.axes[1].get_images()[0].get_clim()[1] == pytest.approx(80.0)
+    # a fixed logarithmic colour scale over log_range; the title gives the median depth
+    fixed = gw.tanh_depth_figure(t, min_depth=0.5, max_depth=50.0, log_range=(0.1, 100.0))
+    assert fixed.axes[1].get_images()[0].get_clim() == pytest.approx((0.1, 100.0))
     depth = disparity_to_depth(tanh_to_disparity(t, 0.5, 50.0), 0.5, 50.0)
     assert fixed.axes[1].get_title() == f"depth map: median {float(depth.median()):.2f} m"
     with pytest.raises(ValueError, match="min_depth < max_depth"):
