@@ -579,3 +579,14 @@ def test_ate_components_standing_still_and_bad_input():
     assert r["direction"] == pytest.approx(0.0, abs=1e-12) and r["rotation"] == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(ValueError, match="pred_poses has 9"):
         ev.ate_components(gt, still[:9])
+
+
+def test_pose_table_does_not_print_a_percentage_of_a_near_zero_net_turn():
+    """Route 10 of the miniature data is a loop with a net turn of about -1 deg: 7.6 deg of heading error
+    would read as 750 %. Such a cell says n/a; a 100-degree net turn keeps its percentage."""
+    from ganvo_lite.evaluation.tables import format_pose_table
+
+    table = format_pose_table({"heading_err_pct_09": 44.0, "heading_gt_deg_09": 100.0,
+                               "heading_err_pct_10": 750.0, "heading_gt_deg_10": -1.0}, ["09", "10"])
+    row = next(line for line in table.splitlines() if line.startswith("heading error"))
+    assert "44.0" in row and "750" not in row and "n/a (turn -1 deg)" in row

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from ..config import Config
 from ..errors import ConfigError
+from ..evaluation.tables import MIN_NET_TURN_DEG
 from .train import resume_command
 
 #: default training steps: the committed model (data/checkpoints/ganvo_mini.pt) and the learning test
@@ -37,9 +38,6 @@ DEMO_STEPS = 1000
 #: 0.293 at 500 steps, 0.217 at 1000
 MIN_STEPS_TO_LEARN = 500
 
-#: a heading error in % of the route's net turn means nothing when that turn is this small (a loop that ends
-#: where it started: route 10 turns -1 deg net, so 7.6 deg of error read as 750 %)
-MIN_NET_TURN_DEG = 10.0
 
 COLUMNS = {"ours": "ganvo_lite (ours)", "constant_depth": "constant depth (median)", "zero_motion": "zero motion",
            "constant_speed": "straight constant speed"}

@@ -60,6 +60,11 @@ def format_ate_table(rows: dict[str, dict], sequences: Iterable[str], title: str
     return "\n".join(lines)
 
 
+#: a heading error in % of the route's net turn means nothing when that turn is this small (a loop that ends
+#: where it started: route 10 turns -1 deg net, so 7.6 deg of error read as 750 %); such a cell prints n/a
+MIN_NET_TURN_DEG = 10.0
+
+
 def format_pose_table(metrics: dict, sequences: Iterable[str], title: str | None = None,
                       rows: dict[str, dict] | None = None) -> str:
     """The pose measures of :func:`ganvo_lite.training.validation.pose_metrics` as a table, one column a sequence.
@@ -72,7 +77,8 @@ def format_pose_table(metrics: dict, sequences: Iterable[str], title: str | None
         rows: optional extra ``{label: metrics}`` whose ``ate_<seq>`` is printed under the ATE rows
             (baselines: zero motion, straight constant speed).
     A NaN ``t_err`` / ``r_err`` with a path shorter than 100 m prints "path < 100 m: no segment"
-    (the devkit has no segment to measure, which is not an error of 0).
+    (the devkit has no segment to measure, which is not an error of 0); ``heading_err_pct`` of a route whose
+    net turn is under :data:`MIN_NET_TURN_DEG` prints "n/a" (a percentage of almost nothing).
     """
     seqs = list(sequences)
     labels = [
@@ -102,6 +108,9 @@ def format_pose_table(metrics: dict, sequences: Iterable[str], title: str | None
         v = m.get(f"{key}_{s}")
         if v is None:
             return "-"
+        turn = m.get(f"heading_gt_deg_{s}")
+        if key == "heading_err_pct" and turn is not None and abs(turn) < MIN_NET_TURN_DEG:
+            return f"n/a (turn {turn:+.0f} deg)"
         if isinstance(v, float) and math.isnan(v):
             length = m.get(f"path_m_{s}")
             if key in ("t_err", "r_err") and length is not None and length <= min(ODOMETRY_LENGTHS):
