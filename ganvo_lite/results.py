@@ -40,6 +40,8 @@ RESULTS_DIR = REPO_ROOT / "data" / "results"
 #: Markdown files with generated regions (relative to the repository root)
 GENERATED_FILES = ("README.md", "data/checkpoints/README.md", "data/real/README.md", "docs/results.md",
                    "docs/benchmarks.md")
+#: notebooks whose markdown cells hold generated regions (each chapter's run time in its first cell)
+GENERATED_NOTEBOOKS = "notebooks/0*.ipynb"
 
 _REGION = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
 SEQUENCES = ("09", "10")
@@ -310,6 +312,24 @@ def _suite_line(res: dict) -> str:
             f"{_minsec(r['total_s'])} on {r['machine'].split(',')[0]} ({r['date']}; [benchmarks](docs/benchmarks.md)).")
 
 
+def _runtime_line(res: dict, chapter: str) -> str:
+    """A chapter's measured Run All times (``benchmarks.json`` "notebooks"), in full and in the tests' short
+    configuration, for the chapter's first cell."""
+    nb = res.get("notebooks", {})
+    t = nb.get("times", {}).get(chapter)
+    if not t:
+        return "*Run time not measured yet (`docs/record_timings.py notebooks`).*"
+    return (f"**Run time** on a 2-core CPU ({nb['machine']}, {nb['date']}): Run All about {_duration(t['run_all_s'])}; "
+            f"with `GANVO_MINI=1`, the short configuration the tests use, about {_duration(t['mini_s'])}.")
+
+
+def _duration(seconds: float) -> str:
+    """Rounded for a reader: 9 s -> "10 s", 95 s -> "1.5 min", 385 s -> "6.5 min"."""
+    if seconds < 90:
+        return f"{max(5, 5 * round(seconds / 5)):.0f} s"
+    return f"{round(seconds / 30) / 2:g} min"
+
+
 def _bench_table(res: dict) -> str:
     """The newest ``bench --json`` report of ``benchmarks.json``: when, where, under what load, every row."""
     reports = res.get("bench", [])
@@ -363,6 +383,9 @@ TABLES = {
     "bench_earlier": ("benchmarks", _bench_earlier_table),
     "docs_build": ("benchmarks", _docs_build_table),
 }
+#: the chapters' run-time lines: region ``runtime-NN`` -> the "notebooks" times of chapter NN
+CHAPTERS = ("00", "01", "02", "03", "04", "05", "06", "07")
+TABLES.update({f"runtime-{c}": ("benchmarks", lambda r, c=c: _runtime_line(r, c)) for c in CHAPTERS})
 
 
 def table(name: str, root: Path | None = None) -> str:
@@ -410,6 +433,29 @@ def regenerate(repo: Path = REPO_ROOT, check: bool = False) -> list[Path]:
             changed.append(path)
             if not check:
                 path.write_text(new)
+    for path in sorted(Path(repo).glob(GENERATED_NOTEBOOKS)):
+        if _regenerate_notebook(path, get, check):
+            changed.append(path)
+    return changed
+
+
+def _regenerate_notebook(path: Path, get, check: bool) -> bool:
+    """Render the regions inside ``path``'s markdown cells (the notebook's JSON layout kept: one-space
+    indent, a line per source string); True when a cell changed."""
+    nb = json.loads(path.read_text())
+    changed = False
+    for cell in nb["cells"]:
+        if cell["cell_type"] != "markdown":
+            continue
+        old = "".join(cell["source"])
+        if "<!-- results:" not in old:
+            continue
+        new = render_regions(old, get)
+        if new != old:
+            changed = True
+            cell["source"] = new.splitlines(keepends=True)
+    if changed and not check:
+        path.write_text(json.dumps(nb, indent=1, ensure_ascii=False) + "\n")
     return changed
 
 
