@@ -4,6 +4,11 @@
     (pytest -n 2 tests --durations=15 && ATEN_CPU_CAPABILITY=default pytest -n 2 notebooks) 2>&1 | tee suite.log
     python docs/record_timings.py suite suite.log --machine "2-core course machine, quiet" [--total-s 530]
     python docs/record_timings.py docs --wall-s 60 --cpu-s 47 --machine "2-core course machine, quiet"
+    python docs/record_timings.py notebooks --full full.log --mini mini.log --machine "quiet"
+
+``notebooks`` reads two logs of one line per chapter, ``notebooks/NN_name.ipynb rc=0 SECONDS s``, made by
+timing ``jupyter nbconvert --to notebook --execute`` of each chapter without and with ``GANVO_MINI=1``
+(``TQDM_DISABLE=1``); the chapters' first cells show them (``results`` regions ``runtime-NN``).
 
 ``bench`` stores the report as it is (it carries its timestamp, machine and load average). ``suite`` reads
 pytest's summary lines (``N passed, M skipped in S s``: the first one is ``pytest tests``, the second the
@@ -49,6 +54,21 @@ def parse_pytest_log(text: str, slowest: int = 10) -> dict:
     return out
 
 
+NOTEBOOK_LINE = re.compile(r"notebooks/(?P<ch>\d\d)_\S+\.ipynb rc=(?P<rc>\d+) (?P<s>[\d.]+) s")
+
+
+def parse_notebook_log(text: str) -> dict[str, float]:
+    """``{chapter: seconds}`` from lines ``notebooks/NN_name.ipynb rc=0 12.3 s``; a failed run is an error."""
+    out = {}
+    for m in NOTEBOOK_LINE.finditer(text):
+        if m["rc"] != "0":
+            raise SystemExit(f"record_timings: chapter {m['ch']} failed (rc={m['rc']}); time a clean run")
+        out[m["ch"]] = float(m["s"])
+    if not out:
+        raise SystemExit("record_timings: no 'notebooks/NN_name.ipynb rc=0 S s' line in the log")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -65,6 +85,11 @@ def main(argv=None) -> int:
     d.add_argument("--cpu-s", type=float, required=True)
     d.add_argument("--machine", required=True)
     d.add_argument("--date", default=datetime.date.today().isoformat())
+    n = sub.add_parser("notebooks", help="the chapters' Run All times, full and with GANVO_MINI=1")
+    n.add_argument("--full", type=Path, required=True, help="log of the full-size runs")
+    n.add_argument("--mini", type=Path, required=True, help="log of the GANVO_MINI=1 runs")
+    n.add_argument("--machine", required=True)
+    n.add_argument("--date", default=datetime.date.today().isoformat())
     args = ap.parse_args(argv)
 
     data = json.loads(FILE.read_text())
@@ -75,6 +100,11 @@ def main(argv=None) -> int:
 
         data.setdefault("docs_build", []).insert(0, {"date": args.date, "machine": args.machine, "wall_s": args.wall_s,
                                                      "cpu_s": args.cpu_s, "sphinx": version("sphinx")})
+    elif args.what == "notebooks":
+        full, mini = parse_notebook_log(args.full.read_text()), parse_notebook_log(args.mini.read_text())
+        data["notebooks"] = {"date": args.date, "machine": args.machine,
+                             "how": "jupyter nbconvert --execute of each chapter, wall time; mini: GANVO_MINI=1",
+                             "times": {c: {"run_all_s": full[c], "mini_s": mini[c]} for c in sorted(full) if c in mini}}
     else:
         run = {"date": args.date, "machine": args.machine, "command": args.command, "total_s": args.total_s}
         run.update(parse_pytest_log(args.log.read_text()))
