@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from ganvo_lite.__main__ import main
-from ganvo_lite.commands.demo import MIN_NET_TURN_DEG, printable, summary
+from ganvo_lite.commands.demo import printable, summary
+from ganvo_lite.evaluation.tables import MIN_NET_TURN_DEG
 from ganvo_lite.paths import REPO_ROOT
 
 CHECKPOINT = REPO_ROOT / "data" / "checkpoints" / "ganvo_mini.pt"
