@@ -75,7 +75,7 @@ def printable(ours: dict) -> tuple[dict, dict]:
     """Split measures into ``(shown, not_shown)``; ``not_shown`` maps a key to why it is not printed:
     undefined (NaN, e.g. the direct 5-frame ATE of a net that reads only 3 frames) or a percentage of a
     near-zero denominator (the heading error in % of a net turn below
-    :data:`ganvo_lite.evaluation.tables.MIN_NET_TURN_DEG`)."""
+    ``ganvo_lite.evaluation.tables.MIN_NET_TURN_DEG``)."""
     from ..evaluation.tables import MIN_NET_TURN_DEG  # here: `demo --help` must not load torch
     shown, not_shown = {}, {}
     small_turn = [k[len("heading_gt_deg_"):] for k, v in ours.items()

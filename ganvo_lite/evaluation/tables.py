@@ -78,7 +78,7 @@ def format_pose_table(metrics: dict, sequences: Iterable[str], title: str | None
             (baselines: zero motion, straight constant speed).
     A NaN ``t_err`` / ``r_err`` with a path shorter than 100 m prints "path < 100 m: no segment"
     (the devkit has no segment to measure, which is not an error of 0); ``heading_err_pct`` of a route whose
-    net turn is under :data:`MIN_NET_TURN_DEG` prints "n/a" (a percentage of almost nothing).
+    net turn is under ``MIN_NET_TURN_DEG`` prints "n/a" (a percentage of almost nothing).
     """
     seqs = list(sequences)
     labels = [
