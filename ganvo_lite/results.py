@@ -203,13 +203,21 @@ def _range(values: list[float], digits: int) -> str:
     return _f(lo, digits) if len(vals) == 1 else f"{_f(lo, digits)}..{_f(hi, digits)}"
 
 
+#: how real_finetune.json's rows name the committed miniature model as their start (rows without "init" too)
+_MINI_START = "data/checkpoints/ganvo_mini.pt"
+
+
+def _from_committed_mini(run: dict) -> bool:
+    return run.get("init") in (None, _MINI_START)
+
+
 def _real_table(res: dict) -> str:
     """Each real-frame recipe of ``real_finetune.json`` (min..max over its seeds) and the committed real model:
     held-out 07 frames (yaw correlation, 5-frame ATE / straight prior, worst drift, L_g on grey 07 and colour
     raw frames), and the trained-on frames."""
     # rows without "init" started from the committed miniature model; a start other than that one (e.g. a
     # kept checkpoint of a longer miniature run) is a group of its own, named after the recipe
-    default = "data/checkpoints/ganvo_mini.pt"
+    default = _MINI_START
     groups: dict[tuple[str, int, str], list[dict]] = {}
     for run in res["runs"]:
         groups.setdefault((run["recipe"], run["steps"], run.get("init") or default), []).append(run)
@@ -235,7 +243,7 @@ def _real_short_table(res: dict) -> str:
     """The README's cut of :func:`_real_table`: the miniature-only model, the committed recipe over its
     seeds, and the committed real model (the full table is in docs/results.md)."""
     c = res["committed"]
-    keep = {"runs": [r for r in res["runs"] if r.get("init") in (None, "data/checkpoints/ganvo_mini.pt") and (
+    keep = {"runs": [r for r in res["runs"] if _from_committed_mini(r) and (
         r["recipe"] == "miniature_only" or (r["recipe"] == c["recipe"] and r["steps"] == c["steps"]))],
         "committed": c}
     return _real_table(keep)
@@ -245,10 +253,8 @@ def _real_committed_table(res: dict) -> str:
     """The committed real model beside the miniature-only model and the other seeds of its recipe
     (``real_finetune.json``), on the held-out and the trained-on 07 frames (data/real/README.md)."""
     c = res["committed"]
-    default = "data/checkpoints/ganvo_mini.pt"
-    mini = next(r for r in res["runs"] if r["recipe"] == "miniature_only" and r.get("init") in (None, default))
-    seeds = [r for r in res["runs"] if r["recipe"] == c["recipe"] and r["steps"] == c["steps"]
-             and r.get("init") in (None, default)]
+    mini = next(r for r in res["runs"] if r["recipe"] == "miniature_only" and _from_committed_mini(r))
+    seeds = [r for r in res["runs"] if r["recipe"] == c["recipe"] and r["steps"] == c["steps"] and _from_committed_mini(r)]
 
     def row(name, r, split, rng=False):
         cells = [("yaw_corr", 2), ("ate_ratio", 2), ("heading_drift_pct", 0), ("l_g", 3)]

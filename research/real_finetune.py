@@ -326,8 +326,8 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     from ganvo_lite.models import build_models
     from ganvo_lite.runtime import configure_torch
     from ganvo_lite.training import Trainer
-    from ganvo_lite.training.checkpoint import average_checkpoints
-    from ganvo_lite.training.data import MixedSnippets, build_train_set
+    from ganvo_lite.training.checkpoint import average_last_kept, load_checkpoint
+    from ganvo_lite.training.data import MixedSnippets, build_train_set, mix_in
 
     from_mini, with_raw, mixed, _ = RECIPES[name]
     cfg = recipe_config(name, seed, steps, extra=extra)
@@ -338,12 +338,9 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     parts = [PreparedSnippetDataset(prep["odom"], prep["odom_train"], **common)]
     if with_raw:
         parts.append(PreparedSnippetDataset(prep["raw"], prep["raw_train"], **common))
-    if mixed:  # as many rendered snippets as real ones, drawn evenly from the miniature training list
-        rendered = build_train_set(_without_mix(cfg))
-        n_real = sum(len(p) for p in parts)
-        idx = np.linspace(0, len(rendered) - 1, n_real).round().astype(int).tolist()
-        parts.append(torch.utils.data.Subset(rendered, idx))
-    train_set = parts[0] if len(parts) == 1 else MixedSnippets(parts)
+    real_set = parts[0] if len(parts) == 1 else MixedSnippets(parts)
+    # as many rendered snippets as real ones, drawn evenly from the miniature training list (= data.mix_root)
+    train_set = mix_in(real_set, build_train_set(_without_mix(cfg))) if mixed else real_set
     if run_dir.exists():
         shutil.rmtree(run_dir)
     models = build_models(cfg)
@@ -355,11 +352,7 @@ def train_recipe(name: str, seed: int, prep: dict[str, Path], run_dir: Path, ste
     t0 = time.perf_counter()
     trainer.fit()
     if name in AVERAGED:
-        kept = sorted(run_dir.glob("checkpoint_0*.pt"))[-AVERAGED[name]:]
-        average_checkpoints(kept, run_dir / "checkpoint_avg.pt")
-        from ganvo_lite.training.checkpoint import load_checkpoint
-
-        state = load_checkpoint(run_dir / "checkpoint_avg.pt")
+        state = load_checkpoint(average_last_kept(run_dir, AVERAGED[name]))
         for key, net in trainer.models.items():
             net.load_state_dict(state["models"][key])
     return trainer, time.perf_counter() - t0

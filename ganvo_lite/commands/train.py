@@ -129,18 +129,6 @@ def resume_command(argv: list[str] | None) -> str:
     return shlex.join([Path(sys.executable).name, "-m", "ganvo_lite", *argv])
 
 
-def average_kept(out: Path, cfg) -> Path:
-    """``OUT/checkpoint_avg.pt``: the mean of the last ``train.average_last`` kept ``checkpoint_<step>.pt``
-    of the run in ``out`` (see :func:`ganvo_lite.training.checkpoint.average_checkpoints`)."""
-    from ..training.checkpoint import average_checkpoints
-
-    kept = sorted(out.glob("checkpoint_[0-9]*.pt"))[-cfg.train.average_last:]
-    if len(kept) < cfg.train.average_last:
-        raise CheckpointError(out, f"train.average_last={cfg.train.average_last} but only {len(kept)} kept "
-                                   "checkpoints; lower it or keep more (train.keep_every)")
-    return average_checkpoints(kept, out / "checkpoint_avg.pt")
-
-
 def run(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)  # first: a bad value is reported at once, before torch loads
     # imported on use, not at the top: building --help must not load torch / the library
@@ -181,7 +169,10 @@ def run(args: argparse.Namespace) -> int:
     if rank0:
         print(f"finished at step {trainer.step} ({trainer.wall_time:.0f} s of training); checkpoint {ckpt}")
         if cfg.train.average_last > 0:
-            print(f"the mean of the last {cfg.train.average_last} kept checkpoints: {average_kept(args.out, cfg)}")
+            from ..training.checkpoint import average_last_kept
+
+            print(f"the mean of the last {cfg.train.average_last} kept checkpoints: "
+                  f"{average_last_kept(args.out, cfg.train.average_last)}")
         if metrics:
             print("held-out: " + ", ".join(f"{k}={v:.4f}" for k, v in metrics.items() if k != "step"))
     return 0

@@ -32,7 +32,8 @@ from ..models import build_models
 
 CHECKPOINT_FORMAT = "ganvo_lite.checkpoint/1"
 
-__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "load_checkpoint", "average_checkpoints", "load_models", "load_weights", "check_state_dict",
+__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "load_checkpoint", "kept_path", "kept_checkpoints",
+           "average_checkpoints", "average_last_kept", "load_models", "load_weights", "check_state_dict",
            "export_checkpoint", "rng_state", "set_rng_state"]
 
 
@@ -60,6 +61,29 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise CheckpointError(path, f"not a ganvo_lite checkpoint (format {found!r}, expected {CHECKPOINT_FORMAT!r})")
     return state
+
+
+def kept_path(run_dir: str | os.PathLike, step: int) -> Path:
+    """Where a run keeps its copy of step ``step`` (``train.keep_every``): ``checkpoint_<step:07d>.pt``."""
+    return Path(run_dir) / f"checkpoint_{step:07d}.pt"
+
+
+def kept_checkpoints(run_dir: str | os.PathLike) -> list[Path]:
+    """A run's kept copies (:func:`kept_path`), oldest first."""
+    return sorted(Path(run_dir).glob("checkpoint_[0-9]*.pt"))
+
+
+def average_last_kept(run_dir: str | os.PathLike, n: int) -> Path:
+    """``run_dir/checkpoint_avg.pt``: the mean of the run's last ``n`` kept copies (:func:`average_checkpoints`).
+
+    Raises:
+        CheckpointError: fewer than ``n`` kept copies.
+    """
+    kept = kept_checkpoints(run_dir)[-n:]
+    if len(kept) < n:
+        raise CheckpointError(Path(run_dir), f"train.average_last={n} but only {len(kept)} kept checkpoints; "
+                                             "lower it or keep more (train.keep_every)")
+    return average_checkpoints(kept, Path(run_dir) / "checkpoint_avg.pt")
 
 
 def average_checkpoints(paths, dst: str | os.PathLike) -> Path:

@@ -28,8 +28,8 @@ from ..data.dataset import SnippetDataset
 from ..data.prepared import PreparedSnippetDataset, is_prepared
 from ..mini import ensure_mini
 
-__all__ = ["data_root", "val_data_root", "CachedSnippetDataset", "MixedSnippets", "build_train_set", "build_val_sets",
-           "build_depth_val_set", "build_pose_val_set"]
+__all__ = ["data_root", "val_data_root", "CachedSnippetDataset", "MixedSnippets", "mix_in", "build_train_set",
+           "build_val_sets", "build_depth_val_set", "build_pose_val_set"]
 
 
 def data_root(cfg: Config) -> Path:
@@ -101,7 +101,11 @@ def build_train_set(cfg: Config):
     if not cfg.data.mix_root:
         return first
     mix = Path(ensure_mini()) if cfg.data.mix_root == "mini" else Path(cfg.data.mix_root)
-    second = _train_snippets(mix, cfg)
+    return mix_in(first, _train_snippets(mix, cfg))
+
+
+def mix_in(first, second) -> MixedSnippets:
+    """``first``'s snippets and as many of ``second``'s, evenly spread over it, in one stream."""
     return MixedSnippets([first, torch.utils.data.Subset(second, _spread(len(second), len(first)))])
 
 
@@ -112,9 +116,7 @@ def _spread(n: int, k: int) -> list[int]:
 
 def _subsample(n: int, cap: int) -> list[int]:
     """``cap`` evenly spread indices out of ``n`` (all of them when ``cap`` is 0 or >= n)."""
-    if cap <= 0 or cap >= n:
-        return list(range(n))
-    return [round(i * (n - 1) / (cap - 1)) if cap > 1 else 0 for i in range(cap)]
+    return list(range(n)) if cap <= 0 or cap >= n else _spread(n, cap)
 
 
 def build_depth_val_set(cfg: Config) -> dict:

@@ -45,7 +45,8 @@ from ..config import Config
 from ..errors import CheckpointError, ConfigError, DepthCollapseError, TrainingInterrupted
 from ..fileio import atomic_write
 from ..models import build_models
-from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, load_weights, rng_state, save_checkpoint, set_rng_state
+from .checkpoint import (CHECKPOINT_FORMAT, kept_path, load_checkpoint, load_weights, rng_state, save_checkpoint,
+                         set_rng_state)
 from .data import build_train_set, build_val_sets
 from .step import make_optimisers, set_train_mode, train_step
 from .validation import validate as validate_models
@@ -371,7 +372,7 @@ class Trainer:
                     if self.step % t.ckpt_every == 0 or stop:
                         self.save()
                     if t.keep_every > 0 and self.step % t.keep_every == 0:
-                        self.save(self.out_dir / f"checkpoint_{self.step:07d}.pt")
+                        self.save(kept_path(self.out_dir, self.step))
                     if stop:
                         break
                 else:  # epoch finished
