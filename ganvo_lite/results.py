@@ -289,6 +289,26 @@ def _curves_table(res: dict) -> str:
                 "r_err deg/100 m"], rows)
 
 
+#: the runs of the upsampling comparison: (run in learning_curves.json, its generator / loss in words)
+UPSAMPLING_RUNS = (("long_gan_s0", "transposed 4x4 (paper), GAN on"), ("long_nearest_s0", "nearest x2 + 3x3, GAN on"),
+                   ("long_nogan_s0", "transposed 4x4 (paper), GAN off"))
+
+
+def _upsampling_table(res: dict) -> str:
+    """G's upsampling at the long schedule: depth and the road roughness of the predicted disparity at the steps
+    every compared run has reached (``learning_curves.json``)."""
+    runs = [(name, words, res["runs"][name]["steps"]) for name, words in UPSAMPLING_RUNS if name in res["runs"]]
+    common = set.intersection({"1000", "2000", "5000", "10000", "20000"},
+                              *[{s for s, r in steps.items() if "road_roughness" in r} for _, _, steps in runs])
+    rows = []
+    for step in sorted(common, key=int):
+        for name, words, steps in runs:
+            r = steps[step]
+            rows.append([f"`{name}`", words, str(step), _f(r["abs_rel"], 3), _f(r["a1"], 3), _f(r["road_roughness"], 3),
+                         _f(r["road_roughness_gt"], 4)])
+    return _md(["run", "G upsampling, loss", "step", "abs_rel", "a1", "road roughness", "same, ground truth"], rows)
+
+
 def _minsec(seconds) -> str:
     return "" if seconds is None else f"{int(seconds) // 60} min {int(seconds) % 60:02d} s"
 
@@ -383,6 +403,7 @@ TABLES = {
     "real_short": ("real_finetune", _real_short_table),
     "real_committed": ("real_finetune", _real_committed_table),
     "curves": ("learning_curves", _curves_table),
+    "upsampling": ("learning_curves", _upsampling_table),
     "suite": ("benchmarks", _suite_table),
     "suite_line": ("benchmarks", _suite_line),
     "bench": ("benchmarks", _bench_table),

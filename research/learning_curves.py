@@ -20,8 +20,14 @@ then::
     python research/learning_curves.py runs/long_gan_s0 runs/long_nogan_s0 runs/long_gan_s1 \\
         --steps 1000,2000,5000,10000,20000
 
+Each entry also holds the road roughness of the predicted depth on the same held-out frames
+(``evaluation.road_roughness``: mean |Laplacian| of the disparity on the road plane over its mean, at the
+network's output size; the ground truth's own value beside it), the measure of the generator's grid.
+The upsampling comparison is ``runs/long_nearest_s0``, trained as ``runs/long_gan_s0`` plus
+``--set model.gen_upsample=nearest``.
+
 Already evaluated (run, step) pairs in the JSON are kept and skipped, so the script can be re-run as runs
-progress. Each evaluation takes ~30 s on one thread.
+progress; entries from before the roughness measure get it added. Each evaluation takes ~30 s on one thread.
 """
 from __future__ import annotations
 
@@ -74,6 +80,25 @@ def evaluate(checkpoint: Path, threads: int) -> dict:
     return summarise(depth, pose)
 
 
+def roughness(checkpoint: Path, threads: int) -> dict:
+    """Road roughness of the checkpoint's depth on the held-out depth frames (see the module docstring)."""
+    import torch
+
+    from ganvo_lite import evaluation, inference
+    from ganvo_lite.mini import ensure_mini
+    from ganvo_lite.training import load_models
+
+    torch.set_num_threads(threads)
+    root = Path(ensure_mini())
+    models, cfg = load_models(checkpoint, torch.device("cpu"))
+    raw = root / "raw"
+    ds = evaluation.load_depth_split(raw, root / "splits" / "eigen_test_files.txt", (cfg.data.height, cfg.data.width))
+    with torch.no_grad():
+        preds = inference.predict_depth(models["depth"], inference.FrameSource(ds), out_size="net")
+    r = evaluation.road_roughness(evaluation.split_ground_truth(ds, raw), preds)
+    return {"road_roughness": r["pred"], "road_roughness_gt": r["gt"], "road_frames": r["num_images"]}
+
+
 def run_settings(run: Path) -> dict:
     """What distinguishes a run: its seed, GAN switch, schedule and length (from its config.json)."""
     cfg = json.loads((run / "config.json").read_text())
@@ -101,10 +126,12 @@ def main(argv: list[str] | None = None) -> int:
         entry = results["runs"].setdefault(run.name, {"settings": run_settings(run), "steps": {}})
         for step in steps:
             ckpt = run / f"checkpoint_{step:07d}.pt"
-            if str(step) in entry["steps"] or not ckpt.is_file():
+            if not ckpt.is_file() or "road_roughness" in entry["steps"].get(str(step), {}):
                 continue
             print(f"{run.name} step {step} ...", flush=True)
-            entry["steps"][str(step)] = evaluate(ckpt, args.threads)
+            if str(step) not in entry["steps"]:
+                entry["steps"][str(step)] = evaluate(ckpt, args.threads)
+            entry["steps"][str(step)].update(roughness(ckpt, args.threads))
             entry["evaluated"] = datetime.date.today().isoformat()
             entry["machine"] = f"{platform.machine()}, {os.cpu_count()} cores"
             args.out.parent.mkdir(parents=True, exist_ok=True)

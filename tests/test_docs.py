@@ -129,3 +129,16 @@ def test_docs_tools_are_pinned():
     reqs = [ln for ln in lines if ln]
     assert {r.split("==")[0].lower() for r in reqs} >= {"sphinx", "myst-nb"}
     assert all(re.fullmatch(r"[\w.-]+==[\w.]+", r) for r in reqs), reqs
+
+
+def test_upsampling_table_keeps_the_steps_every_run_reached(tmp_path):
+    def entry(steps):
+        return {"settings": {}, "steps": {str(s): {"abs_rel": 0.1 + s / 1e5, "a1": 0.9, "road_roughness": s / 1e5,
+                                                 "road_roughness_gt": 0.0006} for s in steps}}
+    curves = {"runs": {"long_gan_s0": entry([1000, 3000, 5000]), "long_nearest_s0": entry([1000, 5000]),
+                       "long_nogan_s0": entry([1000, 5000, 10000])}}
+    (tmp_path / "learning_curves.json").write_text(json.dumps(curves))
+    rows = results.table("upsampling", tmp_path).splitlines()[2:]
+    # step 3000 is not a curve step, 10000 not reached by every run: two steps x three runs
+    assert [r.split(" | ")[2] for r in rows] == ["1000"] * 3 + ["5000"] * 3
+    assert rows[3] == "| `long_gan_s0` | transposed 4x4 (paper), GAN on | 5000 | 0.150 | 0.900 | 0.050 | 0.0006 |"

@@ -12,6 +12,7 @@ One idea per module (every public name is also importable from ``ganvo_lite.eval
   by component of the motion (``ate_components``).
 - :mod:`.benchmark` -- ``evaluate_trajectory``: kitti-odom-eval's numbers for two trajectories or files.
 - :mod:`.io` -- KITTI (12/13 columns) and TUM trajectory files.
+- :mod:`.smoothness` -- texture a prediction adds where the true surface is flat (the road's Laplacian).
 - :mod:`.baselines` -- what a model must beat. :mod:`.tables` -- printed tables, published rows.
 - :mod:`.arrays` -- input conversion with named errors; the rigid inverse (``geometry.invert_pose``).
 - :mod:`.runner` -- ``evaluate_checkpoint``: a checkpoint's Table II / Table I numbers, tables and files
@@ -34,6 +35,7 @@ from .io import (kitti_columns, matrix_to_quaternion, quaternion_to_matrix, read
 from .pose import (ATE_COMPONENTS, ODOMETRY_LENGTHS, ODOMETRY_STEP, YAW_STD_MIN, absolute_trajectory_error, frame_yaws, odometry_errors,
                    ate_components, relative_pose_error, sequence_ate, snippet_ate, yaw_correlation,
                    yaw_errors)
+from .smoothness import ground_plane_mask, laplacian_roughness, road_roughness
 from .tables import PAPER_ATE_ROWS, PAPER_DEPTH_ROWS, format_ate_table, format_depth_table, format_pose_table
 from .runner import (EVALUATION_TASKS, GT_SOURCES, PAPER_NOTE, DepthEvaluation, EvaluationReport, PoseEvaluation,
                      SequenceEvaluation, check_evaluation_options, depth_tables, evaluate_checkpoint,
@@ -47,7 +49,7 @@ __all__ = [
     "MIN_DEPTH", "DEPTH_CAP", "DEPTH_CAP_GARG", "GARG_CROP", "DELTA_BASE", "DEPTH_METRICS", "ATE_SNIPPET_LENGTH",
     "ODOMETRY_LENGTHS", "ODOMETRY_STEP", "ALIGNMENTS", "TRAJECTORY_FORMATS",
     "depth_errors", "garg_crop_box", "depth_eval_mask", "resize_depth", "evaluate_depth",
-    "depth_error_image", "snippet_ate", "gt_snippet_positions", "snippets_from_trajectory",
+    "depth_error_image", "ground_plane_mask", "laplacian_roughness", "road_roughness", "snippet_ate", "gt_snippet_positions", "snippets_from_trajectory",
     "snippets_for_ate", "sequence_ate", "ate_components", "ATE_COMPONENTS",
     "snippet_poses_from_vectors", "snippet_positions_from_vectors", "integrate_relative_poses",
     "relative_poses", "trajectory_from_snippets", "umeyama_alignment", "align_trajectory",
