@@ -309,6 +309,17 @@ def _upsampling_table(res: dict) -> str:
     return _md(["run", "G upsampling, loss", "step", "abs_rel", "a1", "road roughness", "same, ground truth"], rows)
 
 
+def _upsampling_line(res: dict) -> str:
+    """One sentence: the upsampling comparison at the last step every compared run has reached."""
+    rows = _upsampling_table(res).splitlines()[2:]
+    if not rows:
+        return "No upsampling comparison has been measured yet."
+    cells = [r.strip("| ").split(" | ") for r in rows]
+    last = [c for c in cells if c[2] == cells[-1][2]]
+    parts = [f"{words}: road roughness {rough}, abs_rel {abs_rel}" for _, words, _, abs_rel, _, rough, _ in last]
+    return f"Step {last[0][2]}, seed 0 — " + "; ".join(parts) + f" (ground truth: {last[0][6]})."
+
+
 def _minsec(seconds) -> str:
     return "" if seconds is None else f"{int(seconds) // 60} min {int(seconds) % 60:02d} s"
 
@@ -404,6 +415,7 @@ TABLES = {
     "real_committed": ("real_finetune", _real_committed_table),
     "curves": ("learning_curves", _curves_table),
     "upsampling": ("learning_curves", _upsampling_table),
+    "upsampling-line": ("learning_curves", _upsampling_line),
     "suite": ("benchmarks", _suite_table),
     "suite_line": ("benchmarks", _suite_line),
     "bench": ("benchmarks", _bench_table),

@@ -142,3 +142,6 @@ def test_upsampling_table_keeps_the_steps_every_run_reached(tmp_path):
     # step 3000 is not a curve step, 10000 not reached by every run: two steps x three runs
     assert [r.split(" | ")[2] for r in rows] == ["1000"] * 3 + ["5000"] * 3
     assert rows[3] == "| `long_gan_s0` | transposed 4x4 (paper), GAN on | 5000 | 0.150 | 0.900 | 0.050 | 0.0006 |"
+    line = results.table("upsampling-line", tmp_path)
+    assert line.startswith("Step 5000, seed 0 — transposed 4x4 (paper), GAN on: road roughness 0.050, abs_rel 0.150; ")
+    assert line.endswith("(ground truth: 0.0006).") and line.count("road roughness") == 3

@@ -1,9 +1,12 @@
 """ganvo_lite.evaluation.evaluate_checkpoint (the runner behind `evaluate`) on the committed checkpoint.
 
-The expected numbers were recorded with the command as it was before the pipeline moved into the library
-(``python -m ganvo_lite evaluate --checkpoint data/checkpoints/ganvo_mini.pt --max-frames 16 --sequences 10
---no-figures`` on the miniature dataset of seed 2019); the tolerance allows another CPU's rounding of the
-networks' float32 arithmetic, not another protocol. The 5-frame ATE is also recomputed here from the written
+The expected numbers are a regression record of ``python -m ganvo_lite evaluate --checkpoint
+data/checkpoints/ganvo_mini.pt --max-frames 16 --sequences 10 --no-figures`` on the miniature dataset of seed
+2019. The first record (of the 1000-step checkpoint) was made with the command as it was before the pipeline
+moved into the library, and the library matched it; the model-dependent values were recorded again when the
+committed checkpoint became the 20 000-step model (2026-12-18). The baselines' values are the first record's
+(they do not depend on the model). The tolerance allows another CPU's rounding of the networks' float32
+arithmetic, not another protocol. The 5-frame ATE is also recomputed here from the written
 trajectory files with a numpy transcription of SfMLearner's ``compute_ate``.
 """
 import json
@@ -19,16 +22,16 @@ CHECKPOINT = REPO_ROOT / "data" / "checkpoints" / "ganvo_mini.pt"
 REL = 1e-4
 
 #: recorded with the command before the move (see the module docstring)
-DEPTH_METRICS = {"abs_rel": 0.199755, "sq_rel": 1.310892, "rmse": 6.198531, "rmse_log": 0.269619,
-                 "a1": 0.713018, "a2": 0.880578, "a3": 0.96309}
+DEPTH_METRICS = {"abs_rel": 0.107244, "sq_rel": 0.756713, "rmse": 4.725763, "rmse_log": 0.188285,
+                 "a1": 0.888385, "a2": 0.954156, "a3": 0.979869}
 DEPTH_BASELINE = {"abs_rel": 0.463054, "sq_rel": 5.324328, "rmse": 13.715047, "rmse_log": 0.666504,
                   "a1": 0.274057, "a2": 0.519427, "a3": 0.734186}
-SCALE_MEDIAN = 65.220515
-SEQ10 = {"ate_mean": 0.03290991076265858, "ate_std": 0.01580324470992614, "ate_direct": 0.44888143578748396,
-         "yaw_corr": 0.9368474306622424, "yaw_ratio": 0.727675318170604, "heading_pred_deg": -8.566695963180878,
-         "t_err": 20.00407686499468, "r_err": 8.858120427831045, "rpe_trans": 0.28059032291346914,
-         "rpe_rot": 0.5447356836611847, "rotation": 0.008933450596666694, "direction": 0.025805180673621374,
-         "length": 0.015608349063559665, "straight_ate": 0.04303657212890791, "zero_ate": 1.338036766152691,
+SCALE_MEDIAN = 43.241132
+SEQ10 = {"ate_mean": 0.028662833693486912, "ate_std": 0.013305387819484685, "ate_direct": 0.8236088980119256,
+         "yaw_corr": 0.9937392834172911, "yaw_ratio": 0.8457256280520993, "heading_pred_deg": -10.039201914837454,
+         "t_err": 12.561274722757604, "r_err": 4.5298147176698045, "rpe_trans": 0.18912100186641054,
+         "rpe_rot": 0.2634247853814768, "rotation": 0.004376989389397066, "direction": 0.024976956332833672,
+         "length": 0.012157111807137945, "straight_ate": 0.04303657212890791, "zero_ate": 1.338036766152691,
          "straight_t_err": 54.95475290717039}
 
 
