@@ -203,21 +203,27 @@ def _range(values: list[float], digits: int) -> str:
     return _f(lo, digits) if len(vals) == 1 else f"{_f(lo, digits)}..{_f(hi, digits)}"
 
 
-#: how real_finetune.json's rows name the committed miniature model as their start (rows without "init" too)
+#: how real_finetune.json's rows name the committed miniature model as their start
 _MINI_START = "data/checkpoints/ganvo_mini.pt"
 
 
-def _from_committed_mini(run: dict) -> bool:
-    return run.get("init") in (None, _MINI_START)
+def _real_start(res: dict) -> str:
+    """The miniature model the committed real model was fine-tuned from (its row's ``init``)."""
+    return res["committed"].get("init", _MINI_START)
+
+
+def _from_start(run: dict, start: str) -> bool:
+    """Whether a real-frame row started from ``start``; rows without a start (from scratch) belong to every one."""
+    return run.get("init") in (None, start)
 
 
 def _real_table(res: dict) -> str:
     """Each real-frame recipe of ``real_finetune.json`` (min..max over its seeds) and the committed real model:
     held-out 07 frames (yaw correlation, 5-frame ATE / straight prior, worst drift, L_g on grey 07 and colour
     raw frames), and the trained-on frames."""
-    # rows without "init" started from the committed miniature model; a start other than that one (e.g. a
-    # kept checkpoint of a longer miniature run) is a group of its own, named after the recipe
-    default = _MINI_START
+    # rows from the committed real model's start come first, unnamed; another start (e.g. the committed miniature
+    # model when the real one was fine-tuned from an earlier one) is a group of its own, named after the recipe
+    default = _real_start(res)
     groups: dict[tuple[str, int, str], list[dict]] = {}
     for run in res["runs"]:
         groups.setdefault((run["recipe"], run["steps"], run.get("init") or default), []).append(run)
@@ -243,7 +249,7 @@ def _real_short_table(res: dict) -> str:
     """The README's cut of :func:`_real_table`: the miniature-only model, the committed recipe over its
     seeds, and the committed real model (the full table is in docs/results.md)."""
     c = res["committed"]
-    keep = {"runs": [r for r in res["runs"] if _from_committed_mini(r) and (
+    keep = {"runs": [r for r in res["runs"] if _from_start(r, _real_start(res)) and (
         r["recipe"] == "miniature_only" or (r["recipe"] == c["recipe"] and r["steps"] == c["steps"]))],
         "committed": c}
     return _real_table(keep)
@@ -253,8 +259,9 @@ def _real_committed_table(res: dict) -> str:
     """The committed real model beside the miniature-only model and the other seeds of its recipe
     (``real_finetune.json``), on the held-out and the trained-on 07 frames (data/real/README.md)."""
     c = res["committed"]
-    mini = next(r for r in res["runs"] if r["recipe"] == "miniature_only" and _from_committed_mini(r))
-    seeds = [r for r in res["runs"] if r["recipe"] == c["recipe"] and r["steps"] == c["steps"] and _from_committed_mini(r)]
+    start = _real_start(res)
+    mini = next(r for r in res["runs"] if r["recipe"] == "miniature_only" and _from_start(r, start))
+    seeds = [r for r in res["runs"] if r["recipe"] == c["recipe"] and r["steps"] == c["steps"] and _from_start(r, start)]
 
     def row(name, r, split, rng=False):
         cells = [("yaw_corr", 2), ("ate_ratio", 2), ("heading_drift_pct", 0), ("l_g", 3)]
@@ -263,7 +270,7 @@ def _real_committed_table(res: dict) -> str:
             if split == "heldout" else ""
         return [name, *vals, colour]
 
-    rows = [row("held out, miniature only (`ganvo_mini.pt`)", mini, "heldout"),
+    rows = [row(f"held out, miniature only (`{start}`)", mini, "heldout"),
             row("held out, **`ganvo_mini_real.pt`**", c, "heldout"),
             row(f"held out, its recipe, seeds {_seeds(sorted(r['seed'] for r in seeds))}", seeds, "heldout", rng=True),
             row("trained-on frames 0-119, miniature only", mini, "train"),
@@ -271,22 +278,78 @@ def _real_committed_table(res: dict) -> str:
     return _md(["", "yaw corr", "5-frame ATE / prior", "worst heading drift %", "L_g grey", "L_g colour"], rows)
 
 
+#: the long runs of the learning curves, in the order the table and figures show them: run -> label
+CURVE_RUNS = {"long_gan_s0": "GAN on, seed 0", "long_nogan_s0": "GAN off, seed 0", "long_gan_s1": "GAN on, seed 1",
+              "long_nearest_s0": "nearest-upsampling G, GAN on, seed 0"}
+#: the kept steps the curves table prints for the long runs (the figure and the JSON hold every evaluated one)
+CURVE_TABLE_STEPS = ("1000", "2000", "5000", "10000", "20000")
+
+
 def _curves_table(res: dict) -> str:
-    """The kept checkpoints of the long runs (``learning_curves.json``) and the 4000-step schedule comparison:
+    """The long runs at the table's steps (``learning_curves.json``) and the 4000-step schedule comparison:
     depth, and the pose measures per route 09 / 10."""
     def row(name, step, r):
         p = lambda k, d: _pair(r["09"][k], r["10"][k], d)  # noqa: E731
         return [name, str(step), _f(r["abs_rel"], 3), _f(r["a1"], 3), p("ate_over_prior", 2), p("yaw_corr", 2),
                 p("worst_drift_pct", 0), p("t_err", 1), p("r_err", 1)]
     rows = []
-    for name, entry in {**res["runs"], **res.get("reference_runs", {})}.items():
+    runs = {**{n: res["runs"][n] for n in CURVE_RUNS if n in res["runs"]},
+            **{n: e for n, e in res["runs"].items() if n not in CURVE_RUNS}, **res.get("reference_runs", {})}
+    for name, entry in runs.items():
         settings = entry.get("settings", {})
         label = f"`{name}`" + (f" ({settings.get('lr_schedule', 'step')}, {settings.get('max_steps')} steps)"
                                if settings else " (step decay, 4000 steps)")
         for step in sorted(entry["steps"], key=int):
+            if name in CURVE_RUNS and step not in CURVE_TABLE_STEPS:
+                continue
             rows.append(row(label, step, entry["steps"][step]))
     return _md(["run", "step", "abs_rel", "a1", "ATE / prior 09 / 10", "yaw corr", "worst drift %", "t_err %",
                 "r_err deg/100 m"], rows)
+
+
+#: the targets set for the committed model: (measure, words, unit, "<=" or ">=", bound); pose measures hold per
+#: route
+TARGETS = (("abs_rel", "abs_rel", "", "<=", 0.15), ("a1", "a1", "", ">=", 0.82),
+           ("ate_over_prior", "5-frame ATE / straight prior", "", "<=", 0.6),
+           ("yaw_corr", "yaw correlation", "", ">=", 0.97), ("worst_drift_pct", "worst heading drift", "%", "<=", 5.0),
+           ("t_err", "t_err", "%", "<=", 8.0), ("r_err", "r_err", "deg/100 m", "<=", 3.0))
+TARGET_STEP = "20000"  #: the step the targets are checked at: the end of the long runs
+
+
+def _target_cells(r: dict) -> list[tuple[str, str, bool]]:
+    """(measure in words, value(s) as text, met?) of one learning-curve entry, per :data:`TARGETS`."""
+    cells = []
+    for key, words, _, op, bound in TARGETS:
+        vals = [r[key]] if key in r else [r[q][key] for q in ("09", "10")]
+        met = all(v <= bound if op == "<=" else v >= bound for v in vals)
+        digits = 3 if key in ("abs_rel", "a1") else 1 if key in ("worst_drift_pct", "t_err", "r_err") else 2
+        cells.append((words, " / ".join(_f(v, digits) for v in vals), met))
+    return cells
+
+
+def _targets_table(res: dict) -> str:
+    """The long runs at :data:`TARGET_STEP` against :data:`TARGETS` (pose: routes 09 / 10; both must meet)."""
+    runs = [(n, label) for n, label in CURVE_RUNS.items() if TARGET_STEP in res["runs"].get(n, {}).get("steps", {})]
+    header = ["measure", "target"] + [("**committed:** " if n == "long_gan_s0" else "") + label for n, label in runs]
+    cols = [_target_cells(res["runs"][n]["steps"][TARGET_STEP]) for n, _ in runs]
+    rows = []
+    for i, (key, words, unit, op, bound) in enumerate(TARGETS):
+        rows.append([words + (f" ({unit})" if unit else ""), f"{op} {bound:g}"]
+                    + [f"{c[i][1]} ({'met' if c[i][2] else 'missed'})" for c in cols])
+    return _md(header, rows)
+
+
+def _targets_line(res: dict) -> str:
+    """One sentence: which targets the committed run (``long_gan_s0`` at :data:`TARGET_STEP`) meets."""
+    entry = res["runs"].get("long_gan_s0", {}).get("steps", {}).get(TARGET_STEP)
+    if entry is None:
+        return "The committed run has not reached its last step in the results file."
+    cells = _target_cells(entry)
+    met = [w for w, _, ok in cells if ok]
+    missed = [f"{w} {v}{' ' + unit if unit else ''} (target {op} {bound:g})"
+              for (w, v, ok), (_, _, unit, op, bound) in zip(cells, TARGETS) if not ok]
+    return (f"Against the targets set for it (held-out routes 09 / 10, step {TARGET_STEP}), the committed model meets "
+            f"{', '.join(met) or 'none'}; it misses {'; '.join(missed) or 'none'}.")
 
 
 #: the runs of the upsampling comparison: (run in learning_curves.json, its generator / loss in words)
@@ -298,7 +361,7 @@ def _upsampling_table(res: dict) -> str:
     """G's upsampling at the long schedule: depth and the road roughness of the predicted disparity at the steps
     every compared run has reached (``learning_curves.json``)."""
     runs = [(name, words, res["runs"][name]["steps"]) for name, words in UPSAMPLING_RUNS if name in res["runs"]]
-    common = set.intersection({"1000", "2000", "5000", "10000", "20000"},
+    common = set.intersection(set(CURVE_TABLE_STEPS),
                               *[{s for s, r in steps.items() if "road_roughness" in r} for _, _, steps in runs])
     rows = []
     for step in sorted(common, key=int):
@@ -416,6 +479,8 @@ TABLES = {
     "curves": ("learning_curves", _curves_table),
     "upsampling": ("learning_curves", _upsampling_table),
     "upsampling-line": ("learning_curves", _upsampling_line),
+    "targets": ("learning_curves", _targets_table),
+    "targets-line": ("learning_curves", _targets_line),
     "suite": ("benchmarks", _suite_table),
     "suite_line": ("benchmarks", _suite_line),
     "bench": ("benchmarks", _bench_table),

@@ -13,6 +13,8 @@ metres (:data:`DEPTH_CMAP`, near = bright), errors (:data:`ERROR_CMAP`) and the 
   like Fig. 3 of the GANVO paper.
 - :func:`depth_grid`: rows of image / predicted depth / ground-truth depth with colour bars (Fig. 4).
 - :func:`error_map`: per-pixel absolute relative error of a prediction.
+- :func:`learning_curves_figure`: held-out measures of kept checkpoints against the training step
+  (``data/results/learning_curves.json``), one line per run, the targets dashed.
 """
 from __future__ import annotations
 
@@ -38,7 +40,7 @@ DISPARITY_PERCENTILE = 95  #: upper end of the colour range = this percentile of
 FIG_DPI = 100              #: readable figures; the committed PNGs stay small because the figures are small
 
 __all__ = ["colorize_depth", "plot_trajectories", "depth_grid", "error_map", "trajectory_xz", "depth_image", "error_image",
-           "use_course_style", "DEPTH_CMAP", "ERROR_CMAP", "TRAJECTORY_STYLE"]
+           "learning_curves_figure", "CURVE_PANELS", "use_course_style", "DEPTH_CMAP", "ERROR_CMAP", "TRAJECTORY_STYLE"]
 
 #: rcParams of :func:`use_course_style` (tested: dpi >= 100, titles and labels readable)
 COURSE_RC = {"figure.dpi": FIG_DPI, "savefig.dpi": FIG_DPI, "font.size": 10, "axes.titlesize": 10,
@@ -292,4 +294,53 @@ def error_map(gt, pred, cap: float = ev.DEPTH_CAP, median_scaling: bool = True, 
     ax.set_xticks([])
     ax.set_yticks([])
     ax.set_title(title or f"abs rel error (mean {np.nanmean(err):.3f})", fontsize=9)
+    return fig
+
+
+#: panels of :func:`learning_curves_figure`: (measure, title, target); the targets set for the committed model
+CURVE_PANELS = (("abs_rel", "abs_rel (lower is better)", 0.15), ("a1", "a1 (higher is better)", 0.82),
+                ("ate_over_prior", "5-frame ATE / straight prior", 0.6), ("yaw_corr", "yaw correlation", 0.97),
+                ("worst_drift_pct", "worst heading drift (% of turning)", 5.0), ("t_err", "t_err (%)", 8.0))
+ROUTES = ("09", "10")  #: the held-out routes whose mean a pose panel shows
+
+
+def learning_curves_figure(runs: Mapping[str, Mapping[str, Mapping]], panels: Sequence = CURVE_PANELS,
+                           title: str | None = None) -> Figure:
+    """Held-out measures of kept checkpoints against the step (log axis), one line per run.
+
+    Args:
+        runs: label -> ``{step (str or int): entry}`` with an entry as ``learning_curves.json`` stores it:
+            depth measures at the top level (``abs_rel``, ``a1``), pose measures per route
+            (``entry["09"]["t_err"]``); a pose panel shows the mean of routes 09 and 10.
+        panels: (measure, title, target or None) per panel, drawn on a grid of three columns.
+    Returns:
+        the Figure; each Axes holds one line per run (x: steps in increasing order) and the dashed target.
+    """
+    if not runs:
+        raise ValueError("runs is empty: no learning curve to draw")
+    rows = -(-len(panels) // 3)
+    fig = Figure(figsize=(10, 2.6 * rows), dpi=FIG_DPI, layout="constrained")
+    axes = np.asarray(fig.subplots(rows, 3, squeeze=False))
+    all_steps = sorted({int(s) for steps in runs.values() for s in steps})
+    for ax, (key, panel_title, target) in zip(axes.flat, panels):
+        for label, steps in runs.items():
+            order = sorted(steps, key=int)
+            if key in steps[order[0]]:
+                y = [steps[s][key] for s in order]
+            else:  # a pose measure: the mean over the routes
+                y = [float(np.mean([steps[s][r][key] for r in ROUTES])) for s in order]
+            ax.plot([int(s) for s in order], y, marker="o", ms=3, label=label)
+        if target is not None:
+            ax.axhline(target, color="0.5", ls="--", lw=1)
+        ax.set_xscale("log")
+        ticks = [t for t in (1000, 2000, 5000, 10000, 20000, 50000) if all_steps[0] <= t <= all_steps[-1]]
+        ax.set_xticks(ticks, [f"{t // 1000}k" for t in ticks])
+        ax.minorticks_off()
+        ax.set_title(panel_title, fontsize=10)
+        ax.set_xlabel("step")
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=8, loc="upper right")
+    if title:
+        fig.suptitle(title, fontsize=9)
     return fig

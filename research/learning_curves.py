@@ -18,7 +18,8 @@ The runs behind the committed file (each ~1.5 h on one thread of the 2-core cour
 then::
 
     python research/learning_curves.py runs/long_gan_s0 runs/long_nogan_s0 runs/long_gan_s1 \\
-        --steps 1000,2000,5000,10000,20000
+        runs/long_nearest_s0 --steps 1000,2000,5000,10000,14000,16000,18000,20000 \\
+        --figure docs/img/learning_curves.png
 
 Each entry also holds the road roughness of the predicted depth on the same held-out frames
 (``evaluation.road_roughness``: mean |Laplacian| of the disparity on the road plane over its mean, at the
@@ -112,10 +113,12 @@ def run_settings(run: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("runs", nargs="+", type=Path, help="run directories holding checkpoint_<step>.pt files")
+    p.add_argument("runs", nargs="*", type=Path, help="run directories holding checkpoint_<step>.pt files")
     p.add_argument("--steps", default="1000,2000,5000,10000,20000", help="comma-separated steps to evaluate")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--figure", type=Path, help="then draw the long runs' curves from the JSON into this PNG "
+                   "(docs/img/learning_curves.png)")
     args = p.parse_args(argv)
     steps = [int(s) for s in args.steps.split(",")]
     results = json.loads(args.out.read_text()) if args.out.is_file() else {"runs": {}}
@@ -136,7 +139,22 @@ def main(argv: list[str] | None = None) -> int:
             entry["machine"] = f"{platform.machine()}, {os.cpu_count()} cores"
             args.out.parent.mkdir(parents=True, exist_ok=True)
             args.out.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
+    if args.figure:
+        draw(results, args.figure)
     return 0
+
+
+def draw(results: dict, out: Path) -> None:
+    """The figure of the docs: ``viz.learning_curves_figure`` over the long runs of ``results.CURVE_RUNS``."""
+    from ganvo_lite import viz
+    from ganvo_lite.results import CURVE_RUNS
+
+    runs = {label: results["runs"][name]["steps"] for name, label in CURVE_RUNS.items() if name in results["runs"]}
+    fig = viz.learning_curves_figure(runs, title="held-out measures of the kept checkpoints (dashed: the targets "
+                                     "set for the committed model; pose: mean of routes 09 and 10)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    print("wrote", out)
 
 
 if __name__ == "__main__":

@@ -460,27 +460,29 @@ def write_configs() -> list[Path]:
     return out
 
 
-def commit(work: Path, steps: int = COMMIT_STEPS, from_run: Path | None = None) -> None:
-    """Train the chosen recipe (seed 0) and export it as data/checkpoints/ganvo_mini_real.pt; with ``from_run``,
-    export that run's checkpoint instead (a sweep run of the same recipe, seed and steps: the same training)."""
+def commit(work: Path, steps: int = COMMIT_STEPS, from_run: Path | None = None, init: Path = MINI_CKPT) -> None:
+    """Train the chosen recipe (seed 0) from ``init`` and export it as data/checkpoints/ganvo_mini_real.pt; with
+    ``from_run``, export that run's checkpoint instead (a sweep run of the same recipe, seed, steps and start:
+    the same training). The committed row names its start (``init``), which the real tables follow."""
     from ganvo_lite.training import load_models
     from ganvo_lite.training.checkpoint import export_checkpoint
 
     torch.set_num_threads(1)
     prep = prepare_real(work)
     if from_run is None:
-        trainer, _ = train_recipe(CHOSEN, 0, prep, work / "runs" / "commit", steps)
+        trainer, _ = train_recipe(CHOSEN, 0, prep, work / "runs" / "commit", steps, init=init)
         src = result_checkpoint(CHOSEN, work / "runs" / "commit")
     else:
         src = result_checkpoint(CHOSEN, Path(from_run))
     export_checkpoint(src, REAL_CKPT)
     models, cfg = load_models(REAL_CKPT, "cpu")  # the float16 export, as users load it
     images = picture_images()
-    mini, _ = load_models(MINI_CKPT, "cpu")
+    mini, _ = load_models(init, "cpu")
     reference = {k: inference.predict_depth(mini["depth"], v) for k, v in images.items()}
-    row = {"recipe": CHOSEN, "seed": 0, "steps": steps, "file": str(REAL_CKPT.relative_to(REPO)),
+    start = start_name(init)
+    row = {"recipe": CHOSEN, "seed": 0, "steps": steps, "file": str(REAL_CKPT.relative_to(REPO)), "init": start,
            "how": f"python research/real_finetune.py commit (recipe {CHOSEN!r}, seed 0, {steps} steps, from "
-                  f"{MINI_CKPT.relative_to(REPO)}"
+                  f"{start}"
                   + (f"; the mean of the weights kept at the last {AVERAGED[CHOSEN]} multiples of {KEEP_EVERY} steps"
                      if CHOSEN in AVERAGED else "") + "), exported float16; measured from the exported file",
            **measure(models, cfg, prep, None, reference, images)}
@@ -500,22 +502,25 @@ def main(argv=None) -> int:
     w.add_argument("--seeds", nargs="*", type=int, default=[0, 1])
     w.add_argument("--steps", type=int, default=STEPS)
     w.add_argument("--work", type=Path, default=REPO / "runs" / "real_finetune")
+    w.add_argument("--init", type=Path, default=MINI_CKPT, help="the miniature model to fine-tune (default: the "
+                   "committed one); rows name it")
     sub.add_parser("configs")
     c = sub.add_parser("commit")
     c.add_argument("--work", type=Path, default=REPO / "runs" / "real_finetune")
     c.add_argument("--steps", type=int, default=COMMIT_STEPS)
     c.add_argument("--from-run", type=Path, default=None,
                    help="export this finished run of the chosen recipe (seed 0, same steps) instead of training")
+    c.add_argument("--init", type=Path, default=MINI_CKPT, help="the miniature model it starts from")
     args = p.parse_args(argv)
     if args.cmd == "sample":
         make_sample(args.shared)
     elif args.cmd == "sweep":
-        sweep(args.recipes, args.seeds, args.steps, args.work)
+        sweep(args.recipes, args.seeds, args.steps, args.work, args.init)
     elif args.cmd == "configs":
         for path in write_configs():
             print(f"wrote {path}")
     else:
-        commit(args.work, args.steps, args.from_run)
+        commit(args.work, args.steps, args.from_run, args.init)
     return 0
 
 

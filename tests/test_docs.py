@@ -145,3 +145,22 @@ def test_upsampling_table_keeps_the_steps_every_run_reached(tmp_path):
     line = results.table("upsampling-line", tmp_path)
     assert line.startswith("Step 5000, seed 0 — transposed 4x4 (paper), GAN on: road roughness 0.050, abs_rel 0.150; ")
     assert line.endswith("(ground truth: 0.0006).") and line.count("road roughness") == 3
+
+
+def test_targets_table_marks_each_bound_and_needs_both_routes(tmp_path):
+    def route(ate, t_err):
+        return {"ate_over_prior": ate, "yaw_corr": 0.99, "worst_drift_pct": 4.0, "t_err": t_err, "r_err": 2.0}
+    committed = {"abs_rel": 0.15, "a1": 0.80, "09": route(0.5, 7.0), "10": route(0.7, 8.0)}
+    other = {"abs_rel": 0.2, "a1": 0.9, "09": route(0.5, 9.0), "10": route(0.5, 1.0)}
+    curves = {"runs": {"long_gan_s0": {"steps": {"20000": committed}},
+                       "long_gan_s1": {"steps": {"10000": other}}}}           # not at the target step: no column
+    (tmp_path / "learning_curves.json").write_text(json.dumps(curves))
+    rows = results.table("targets", tmp_path).splitlines()
+    assert rows[0].count("|") == 4                                              # measure, target, one run
+    cells = {r.split(" | ")[0].strip("| "): r.split(" | ")[2].rstrip(" |") for r in rows[2:]}
+    assert cells["abs_rel"] == "0.150 (met)"                                    # the bound itself meets
+    assert cells["a1"] == "0.800 (missed)"
+    assert cells["5-frame ATE / straight prior"] == "0.50 / 0.70 (missed)"      # one route over the bound
+    assert cells["t_err (%)"] == "7.0 / 8.0 (met)" and cells["r_err (deg/100 m)"] == "2.0 / 2.0 (met)"
+    line = results.table("targets-line", tmp_path)
+    assert "meets abs_rel, yaw correlation" in line and "a1 0.800 (target >= 0.82)" in line

@@ -112,3 +112,24 @@ def test_course_style_is_readable_and_depth_image_has_a_metre_colour_bar():
     assert fig.axes[-1].get_ylabel() == "depth [m]"
     im_e = viz.error_image(fig.add_subplot(), np.array([[0.1, np.nan]]), vmax=0.3)
     assert im_e.get_cmap().name.startswith(viz.ERROR_CMAP) and bool(im_e.get_array().mask[0, 1])
+
+
+def test_learning_curves_figure_draws_each_run_against_the_step():
+    # two runs, steps given out of order and as strings (as the JSON stores them); pose panels show the
+    # mean of routes 09 and 10, computed here by hand
+    def entry(abs_rel, t09, t10):
+        return {"abs_rel": abs_rel, "a1": 1 - abs_rel, "09": {"t_err": t09}, "10": {"t_err": t10}}
+    runs = {"A": {"2000": entry(0.2, 10.0, 30.0), "1000": entry(0.3, 40.0, 60.0)},
+            "B": {"1000": entry(0.25, 5.0, 7.0)}}
+    panels = [("abs_rel", "abs_rel", 0.15), ("t_err", "t_err", None)]
+    fig = viz.learning_curves_figure(runs, panels=panels)
+    ax_depth, ax_pose = fig.axes[0], fig.axes[1]
+    a, b = ax_depth.get_lines()[:2]
+    assert list(a.get_xdata()) == [1000, 2000] and list(a.get_ydata()) == [0.3, 0.2]
+    assert list(b.get_xdata()) == [1000] and list(b.get_ydata()) == [0.25]
+    assert ax_depth.get_lines()[2].get_ydata()[0] == 0.15          # the dashed target
+    assert list(ax_pose.get_lines()[0].get_ydata()) == [50.0, 20.0]
+    assert len(ax_pose.get_lines()) == 2                             # no target line when None
+    assert not fig.axes[2].get_visible()                             # the unused third panel
+    with pytest.raises(ValueError, match="empty"):
+        viz.learning_curves_figure({})
