@@ -26,7 +26,7 @@ MINI = REPO / "data" / "checkpoints" / "ganvo_mini.pt"
 REAL = REPO / "data" / "checkpoints" / "ganvo_mini_real.pt"
 RECIPE = REPO / "data" / "configs" / "real_finetune.json"
 TRAIN, HELDOUT = range(0, 120), range(120, 160)
-SHORT_STEPS = 40           # L_g first rises (steps 10-20: 0.192, 0.184), then falls below 0.178 (30-60: 0.167-0.175)
+SHORT_STEPS = 40           # from the committed miniature model: held-out L_g 0.204 before, 0.178 after 40 steps
 
 
 @pytest.fixture(scope="module")
@@ -90,5 +90,5 @@ def test_committed_real_model_pose_on_held_out_real_frames():
     assert m["ate"] <= ATE_RATIO_BOUND * prior
 
 
-YAW_CORR_BOUND = 0.9       # the target; measured 0.921 (data/real/README.md)
-ATE_RATIO_BOUND = 0.8      # the target; measured 0.77x
+YAW_CORR_BOUND = 0.9       # the target; measured 0.967 (data/real/README.md)
+ATE_RATIO_BOUND = 0.8      # the target; measured 0.67x
