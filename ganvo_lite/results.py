@@ -279,7 +279,7 @@ def _real_committed_table(res: dict) -> str:
 
 
 #: the long runs of the learning curves, in the order the table and figures show them: run -> label
-CURVE_RUNS = {"long_gan_s0": "GAN on, seed 0", "long_nogan_s0": "GAN off, seed 0", "long_gan_s1": "GAN on, seed 1",
+CURVE_RUNS = {"long_gan_s0": "GAN on, seed 0", "long_gan_s1": "GAN on, seed 1", "long_nogan_s0": "GAN off, seed 0",
               "long_nearest_s0": "nearest-upsampling G, GAN on, seed 0"}
 #: the kept steps the curves table prints for the long runs (the figure and the JSON hold every evaluated one)
 CURVE_TABLE_STEPS = ("1000", "2000", "5000", "10000", "20000")

@@ -297,10 +297,13 @@ def error_map(gt, pred, cap: float = ev.DEPTH_CAP, median_scaling: bool = True, 
     return fig
 
 
-#: panels of :func:`learning_curves_figure`: (measure, title, target); the targets set for the committed model
+#: panels of :func:`learning_curves_figure`: (measure, title, target[, log y axis]); the targets set for the
+#: committed model; the route measures on a log axis, where an early checkpoint can be 50x the target
 CURVE_PANELS = (("abs_rel", "abs_rel (lower is better)", 0.15), ("a1", "a1 (higher is better)", 0.82),
-                ("ate_over_prior", "5-frame ATE / straight prior", 0.6), ("yaw_corr", "yaw correlation", 0.97),
-                ("worst_drift_pct", "worst heading drift (% of turning)", 5.0), ("t_err", "t_err (%)", 8.0))
+                ("ate_over_prior", "5-frame ATE / straight prior (log)", 0.6, True),
+                ("yaw_corr", "yaw correlation", 0.97),
+                ("worst_drift_pct", "worst heading drift, % of turning (log)", 5.0, True),
+                ("t_err", "t_err, % (log)", 8.0, True))
 ROUTES = ("09", "10")  #: the held-out routes whose mean a pose panel shows
 
 
@@ -312,7 +315,7 @@ def learning_curves_figure(runs: Mapping[str, Mapping[str, Mapping]], panels: Se
         runs: label -> ``{step (str or int): entry}`` with an entry as ``learning_curves.json`` stores it:
             depth measures at the top level (``abs_rel``, ``a1``), pose measures per route
             (``entry["09"]["t_err"]``); a pose panel shows the mean of routes 09 and 10.
-        panels: (measure, title, target or None) per panel, drawn on a grid of three columns.
+        panels: (measure, title, target or None[, log y axis]) per panel, drawn on a grid of three columns.
     Returns:
         the Figure; each Axes holds one line per run (x: steps in increasing order) and the dashed target.
     """
@@ -322,7 +325,7 @@ def learning_curves_figure(runs: Mapping[str, Mapping[str, Mapping]], panels: Se
     fig = Figure(figsize=(10, 2.6 * rows), dpi=FIG_DPI, layout="constrained")
     axes = np.asarray(fig.subplots(rows, 3, squeeze=False))
     all_steps = sorted({int(s) for steps in runs.values() for s in steps})
-    for ax, (key, panel_title, target) in zip(axes.flat, panels):
+    for ax, (key, panel_title, target, *log_y) in zip(axes.flat, panels):
         for label, steps in runs.items():
             order = sorted(steps, key=int)
             if key in steps[order[0]]:
@@ -333,6 +336,8 @@ def learning_curves_figure(runs: Mapping[str, Mapping[str, Mapping]], panels: Se
         if target is not None:
             ax.axhline(target, color="0.5", ls="--", lw=1)
         ax.set_xscale("log")
+        if log_y and log_y[0]:
+            ax.set_yscale("log")
         ticks = [t for t in (1000, 2000, 5000, 10000, 20000, 50000) if all_steps[0] <= t <= all_steps[-1]]
         ax.set_xticks(ticks, [f"{t // 1000}k" for t in ticks])
         ax.minorticks_off()

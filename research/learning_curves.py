@@ -6,7 +6,8 @@ script evaluates the chosen steps of each run exactly as ``python -m ganvo_lite 
 t_err / r_err on the held-out routes 09 and 10) and stores a compact summary per (run, step) in
 ``data/results/learning_curves.json``, with the command that trained each run.
 
-The runs behind the committed file (each ~1.5 h on one thread of the 2-core course machine)::
+The runs behind the committed file (one thread each; 20 000 steps took 40-90 min per run on the 2-core course
+machine, depending on how many ran beside it)::
 
     python -m ganvo_lite train --preset mini --out runs/long_gan_s0 --max-steps 20000 --threads 1 \\
         --val-every 0 --seed 0 --set train.keep_every=1000
@@ -14,6 +15,8 @@ The runs behind the committed file (each ~1.5 h on one thread of the 2-core cour
         --val-every 0 --seed 0 --no-gan --set train.keep_every=1000
     python -m ganvo_lite train --preset mini --out runs/long_gan_s1 --max-steps 20000 --threads 1 \\
         --val-every 0 --seed 1 --set train.keep_every=1000
+    python -m ganvo_lite train --preset mini --out runs/long_nearest_s0 --max-steps 20000 --threads 1 \\
+        --val-every 0 --seed 0 --set train.keep_every=1000 --set model.gen_upsample=nearest
 
 then::
 
@@ -24,8 +27,8 @@ then::
 Each entry also holds the road roughness of the predicted depth on the same held-out frames
 (``evaluation.road_roughness``: mean |Laplacian| of the disparity on the road plane over its mean, at the
 network's output size; the ground truth's own value beside it), the measure of the generator's grid.
-The upsampling comparison is ``runs/long_nearest_s0``, trained as ``runs/long_gan_s0`` plus
-``--set model.gen_upsample=nearest``.
+The upsampling comparison is ``runs/long_nearest_s0``. ``long_gan_s0`` was trained on another machine than the
+other three (a rerun of the same command there is another draw: floating-point order differs between CPUs).
 
 Already evaluated (run, step) pairs in the JSON are kept and skipped, so the script can be re-run as runs
 progress; entries from before the roughness measure get it added. Each evaluation takes ~30 s on one thread.

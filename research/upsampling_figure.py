@@ -6,7 +6,7 @@ plane (``evaluation.ground_plane_mask``; black elsewhere), the per-pixel version
 ``data/results/learning_curves.json``. The figure in docs/results.md was made with::
 
     python research/upsampling_figure.py docs/img/upsampling.png \\
-        "transposed, GAN on=runs/long_gan_s0/checkpoint_0020000.pt" \\
+        "transposed, GAN on=data/checkpoints/ganvo_mini.pt" \\
         "nearest + conv, GAN on=runs/long_nearest_s0/checkpoint_0020000.pt" \\
         "transposed, GAN off=runs/long_nogan_s0/checkpoint_0020000.pt"
 """

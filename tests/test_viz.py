@@ -121,7 +121,7 @@ def test_learning_curves_figure_draws_each_run_against_the_step():
         return {"abs_rel": abs_rel, "a1": 1 - abs_rel, "09": {"t_err": t09}, "10": {"t_err": t10}}
     runs = {"A": {"2000": entry(0.2, 10.0, 30.0), "1000": entry(0.3, 40.0, 60.0)},
             "B": {"1000": entry(0.25, 5.0, 7.0)}}
-    panels = [("abs_rel", "abs_rel", 0.15), ("t_err", "t_err", None)]
+    panels = [("abs_rel", "abs_rel", 0.15), ("t_err", "t_err", None, True)]
     fig = viz.learning_curves_figure(runs, panels=panels)
     ax_depth, ax_pose = fig.axes[0], fig.axes[1]
     a, b = ax_depth.get_lines()[:2]
@@ -130,6 +130,7 @@ def test_learning_curves_figure_draws_each_run_against_the_step():
     assert ax_depth.get_lines()[2].get_ydata()[0] == 0.15          # the dashed target
     assert list(ax_pose.get_lines()[0].get_ydata()) == [50.0, 20.0]
     assert len(ax_pose.get_lines()) == 2                             # no target line when None
+    assert ax_depth.get_yscale() == "linear" and ax_pose.get_yscale() == "log"
     assert not fig.axes[2].get_visible()                             # the unused third panel
     with pytest.raises(ValueError, match="empty"):
         viz.learning_curves_figure({})
