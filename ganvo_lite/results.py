@@ -248,8 +248,8 @@ def _real_table(res: dict) -> str:
 def _real_short_table(res: dict) -> str:
     """The README's cut of :func:`_real_table`: the miniature-only model, the committed recipe over its
     seeds, and the committed real model (the full table is in docs/results.md)."""
-    c = res["committed"]
-    keep = {"runs": [r for r in res["runs"] if _from_start(r, _real_start(res)) and (
+    c, start = res["committed"], _real_start(res)
+    keep = {"runs": [r for r in res["runs"] if _from_start(r, start) and (
         r["recipe"] == "miniature_only" or (r["recipe"] == c["recipe"] and r["steps"] == c["steps"]))],
         "committed": c}
     return _real_table(keep)
@@ -307,22 +307,22 @@ def _curves_table(res: dict) -> str:
                 "r_err deg/100 m"], rows)
 
 
-#: the targets set for the committed model: (measure, words, unit, "<=" or ">=", bound); pose measures hold per
-#: route
-TARGETS = (("abs_rel", "abs_rel", "", "<=", 0.15), ("a1", "a1", "", ">=", 0.82),
-           ("ate_over_prior", "5-frame ATE / straight prior", "", "<=", 0.6),
-           ("yaw_corr", "yaw correlation", "", ">=", 0.97), ("worst_drift_pct", "worst heading drift", "%", "<=", 5.0),
-           ("t_err", "t_err", "%", "<=", 8.0), ("r_err", "r_err", "deg/100 m", "<=", 3.0))
+#: the targets set for the committed model: (measure, words, unit, digits shown, "<=" or ">=", bound); pose
+#: measures hold per route
+TARGETS = (("abs_rel", "abs_rel", "", 3, "<=", 0.15), ("a1", "a1", "", 3, ">=", 0.82),
+           ("ate_over_prior", "5-frame ATE / straight prior", "", 2, "<=", 0.6),
+           ("yaw_corr", "yaw correlation", "", 2, ">=", 0.97),
+           ("worst_drift_pct", "worst heading drift", "%", 1, "<=", 5.0),
+           ("t_err", "t_err", "%", 1, "<=", 8.0), ("r_err", "r_err", "deg/100 m", 1, "<=", 3.0))
 TARGET_STEP = "20000"  #: the step the targets are checked at: the end of the long runs
 
 
 def _target_cells(r: dict) -> list[tuple[str, str, bool]]:
     """(measure in words, value(s) as text, met?) of one learning-curve entry, per :data:`TARGETS`."""
     cells = []
-    for key, words, _, op, bound in TARGETS:
+    for key, words, _, digits, op, bound in TARGETS:
         vals = [r[key]] if key in r else [r[q][key] for q in ("09", "10")]
         met = all(v <= bound if op == "<=" else v >= bound for v in vals)
-        digits = 3 if key in ("abs_rel", "a1") else 1 if key in ("worst_drift_pct", "t_err", "r_err") else 2
         cells.append((words, " / ".join(_f(v, digits) for v in vals), met))
     return cells
 
@@ -333,7 +333,7 @@ def _targets_table(res: dict) -> str:
     header = ["measure", "target"] + [("**committed:** " if n == "long_gan_s0" else "") + label for n, label in runs]
     cols = [_target_cells(res["runs"][n]["steps"][TARGET_STEP]) for n, _ in runs]
     rows = []
-    for i, (key, words, unit, op, bound) in enumerate(TARGETS):
+    for i, (_, words, unit, _, op, bound) in enumerate(TARGETS):
         rows.append([words + (f" ({unit})" if unit else ""), f"{op} {bound:g}"]
                     + [f"{c[i][1]} ({'met' if c[i][2] else 'missed'})" for c in cols])
     return _md(header, rows)
@@ -347,7 +347,7 @@ def _targets_line(res: dict) -> str:
     cells = _target_cells(entry)
     met = [w for w, _, ok in cells if ok]
     missed = [f"{w} {v}{' ' + unit if unit else ''} (target {op} {bound:g})"
-              for (w, v, ok), (_, _, unit, op, bound) in zip(cells, TARGETS) if not ok]
+              for (w, v, ok), (_, _, unit, _, op, bound) in zip(cells, TARGETS) if not ok]
     return (f"Against the targets set for it (held-out routes 09 / 10, step {TARGET_STEP}), the committed model meets "
             f"{', '.join(met) or 'none'}; it misses {'; '.join(missed) or 'none'}.")
 

@@ -26,6 +26,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from . import evaluation as ev
+from .results import TARGETS
 
 DEFAULT_CMAP = "magma"     #: inverse-depth colour map (monodepth2's choice: near bright, far dark)
 DEPTH_CMAP = "magma_r"     #: depth in metres: the same look as DEFAULT_CMAP on inverse depth (near bright)
@@ -297,18 +298,23 @@ def error_map(gt, pred, cap: float = ev.DEPTH_CAP, median_scaling: bool = True, 
     return fig
 
 
-#: panels of :func:`learning_curves_figure`: (measure, title, target[, log y axis]); the targets set for the
-#: committed model; the route measures on a log axis, where an early checkpoint can be 50x the target
-CURVE_PANELS = (("abs_rel", "abs_rel (lower is better)", 0.15), ("a1", "a1 (higher is better)", 0.82),
-                ("ate_over_prior", "5-frame ATE / straight prior (log)", 0.6, True),
-                ("yaw_corr", "yaw correlation", 0.97),
-                ("worst_drift_pct", "worst heading drift, % of turning (log)", 5.0, True),
-                ("t_err", "t_err, % (log)", 8.0, True))
+_TARGET = {key: bound for key, *_, bound in TARGETS}  # measure -> the committed model's target
+#: panels of :func:`learning_curves_figure`: (measure, title, target[, log y axis]); the targets are
+#: ``results.TARGETS``; the route measures on a log axis, where an early checkpoint can be 50x the target
+CURVE_PANELS = (("abs_rel", "abs_rel (lower is better)", _TARGET["abs_rel"]),
+                ("a1", "a1 (higher is better)", _TARGET["a1"]),
+                ("ate_over_prior", "5-frame ATE / straight prior (log)", _TARGET["ate_over_prior"], True),
+                ("yaw_corr", "yaw correlation", _TARGET["yaw_corr"]),
+                ("worst_drift_pct", "worst heading drift, % of turning (log)", _TARGET["worst_drift_pct"], True),
+                ("t_err", "t_err, % (log)", _TARGET["t_err"], True))
+#: the figure's default title
+CURVES_TITLE = ("held-out measures of the kept checkpoints (dashed: the targets set for the committed model; "
+                "pose: mean of routes 09 and 10)")
 ROUTES = ("09", "10")  #: the held-out routes whose mean a pose panel shows
 
 
 def learning_curves_figure(runs: Mapping[str, Mapping[str, Mapping]], panels: Sequence = CURVE_PANELS,
-                           title: str | None = None) -> Figure:
+                           title: str | None = CURVES_TITLE) -> Figure:
     """Held-out measures of kept checkpoints against the step (log axis), one line per run.
 
     Args:

@@ -153,8 +153,7 @@ def draw(results: dict, out: Path) -> None:
     from ganvo_lite.results import CURVE_RUNS
 
     runs = {label: results["runs"][name]["steps"] for name, label in CURVE_RUNS.items() if name in results["runs"]}
-    fig = viz.learning_curves_figure(runs, title="held-out measures of the kept checkpoints (dashed: the targets "
-                                     "set for the committed model; pose: mean of routes 09 and 10)")
+    fig = viz.learning_curves_figure(runs)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     print("wrote", out)
